@@ -1,0 +1,218 @@
+//! Choosing a controller at run time: a closed enum and its configuration form.
+
+use serde::{Deserialize, Serialize};
+
+use crate::{
+    ControlError, ControlInput, ControlOutput, Controller, LinearAccommodation,
+    LinearAccommodationParams, NonlinearAccommodation, NonlinearAccommodationParams,
+    StockCompliance, Vector6,
+};
+
+/// Any of the three controllers, held by value so that a control loop can switch between
+/// them without boxing or dynamic dispatch.
+#[derive(Debug, Clone, PartialEq)]
+pub enum AnyController {
+    /// The stock compliant position controller.
+    Stock(StockCompliance),
+    /// Linear accommodation, eq. (1).
+    Linear(LinearAccommodation),
+    /// Nonlinear accommodation, eq. (2).
+    Nonlinear(NonlinearAccommodation),
+}
+
+impl AnyController {
+    fn inner(&self) -> &dyn Controller {
+        match self {
+            Self::Stock(c) => c,
+            Self::Linear(c) => c,
+            Self::Nonlinear(c) => c,
+        }
+    }
+}
+
+impl Controller for AnyController {
+    fn name(&self) -> &'static str {
+        self.inner().name()
+    }
+
+    fn reset(&mut self, initial_command: Vector6) {
+        match self {
+            Self::Stock(c) => c.reset(initial_command),
+            Self::Linear(c) => c.reset(initial_command),
+            Self::Nonlinear(c) => c.reset(initial_command),
+        }
+    }
+
+    // Matched directly rather than through `inner` so the hot path stays statically
+    // dispatched and inlinable.
+    fn step(&mut self, input: &ControlInput) -> ControlOutput {
+        match self {
+            Self::Stock(c) => c.step(input),
+            Self::Linear(c) => c.step(input),
+            Self::Nonlinear(c) => c.step(input),
+        }
+    }
+
+    fn command(&self) -> Vector6 {
+        self.inner().command()
+    }
+}
+
+impl From<StockCompliance> for AnyController {
+    fn from(c: StockCompliance) -> Self {
+        Self::Stock(c)
+    }
+}
+
+impl From<LinearAccommodation> for AnyController {
+    fn from(c: LinearAccommodation) -> Self {
+        Self::Linear(c)
+    }
+}
+
+impl From<NonlinearAccommodation> for AnyController {
+    fn from(c: NonlinearAccommodation) -> Self {
+        Self::Nonlinear(c)
+    }
+}
+
+/// Which controller to run, with its parameters, as written in configuration files:
+/// tagged by `kind` = `"stock"` | `"linear"` | `"nonlinear"`, the parameters beside the
+/// tag and each defaulted when left out.
+///
+/// Defaults to linear accommodation with the paper's parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase")]
+pub enum ControllerKind {
+    /// [`StockCompliance`]; it has no parameters.
+    Stock,
+    /// [`LinearAccommodation`] with these parameters.
+    Linear(LinearAccommodationParams),
+    /// [`NonlinearAccommodation`] with these parameters.
+    Nonlinear(NonlinearAccommodationParams),
+}
+
+impl Default for ControllerKind {
+    fn default() -> Self {
+        Self::Linear(LinearAccommodationParams::default())
+    }
+}
+
+impl ControllerKind {
+    /// Builds the controller, validating its parameters; its command starts at the
+    /// origin of W until [`Controller::reset`].
+    pub fn build(&self) -> Result<AnyController, ControlError> {
+        Ok(match self {
+            Self::Stock => StockCompliance::new().into(),
+            Self::Linear(p) => LinearAccommodation::new(*p)?.into(),
+            Self::Nonlinear(p) => NonlinearAccommodation::new(*p)?.into(),
+        })
+    }
+
+    /// The name of the controller it builds, as returned by [`Controller::name`].
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Stock => "stock",
+            Self::Linear(_) => "linear",
+            Self::Nonlinear(_) => "nonlinear",
+        }
+    }
+
+    /// Checks the parameters without building anything.
+    pub fn validate(&self) -> Result<(), ControlError> {
+        match self {
+            Self::Stock => Ok(()),
+            Self::Linear(p) => p.validate(),
+            Self::Nonlinear(p) => p.validate(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::StepStatus;
+
+    fn kinds() -> [ControllerKind; 3] {
+        [
+            ControllerKind::Stock,
+            ControllerKind::Linear(LinearAccommodationParams::default()),
+            ControllerKind::Nonlinear(NonlinearAccommodationParams::default()),
+        ]
+    }
+
+    #[test]
+    fn builds_what_it_names() {
+        for kind in kinds() {
+            let c = kind.build().unwrap();
+            assert_eq!(c.name(), kind.name());
+            assert!(kind.validate().is_ok());
+        }
+    }
+
+    #[test]
+    fn delegates_to_the_inner_controller() {
+        let input = ControlInput::new(
+            Vector6::new(0.0, 0.0, -1e-4, 0.0, 0.0, 0.0),
+            Vector6::new(0.0, 0.0, 8.0, 0.0, 0.0, 0.0),
+        );
+        let x0 = Vector6::repeat(0.1);
+        let mut linear = LinearAccommodation::default();
+        let mut any = AnyController::from(linear.clone());
+        linear.reset(x0);
+        any.reset(x0);
+        for _ in 0..5 {
+            assert_eq!(linear.step(&input), any.step(&input));
+        }
+        assert_eq!(linear.command(), any.command());
+
+        let mut nonlinear = NonlinearAccommodation::default();
+        let mut any = AnyController::from(nonlinear.clone());
+        for _ in 0..5 {
+            assert_eq!(nonlinear.step(&input), any.step(&input));
+        }
+        let mut bad = input;
+        bad.wrench[0] = f64::NAN;
+        assert_eq!(any.step(&bad).status, StepStatus::HeldNonFiniteInput);
+    }
+
+    #[test]
+    fn invalid_parameters_fail_to_build() {
+        let kind = ControllerKind::Nonlinear(NonlinearAccommodationParams {
+            gain: -1.0,
+            f_sat: 5.0,
+        });
+        assert!(matches!(
+            kind.build(),
+            Err(ControlError::InvalidParameter {
+                field: "nonlinear.gain",
+                ..
+            })
+        ));
+    }
+
+    #[test]
+    fn config_form_in_json_and_toml() {
+        for kind in kinds() {
+            let json = serde_json::to_string(&kind).unwrap();
+            assert_eq!(serde_json::from_str::<ControllerKind>(&json).unwrap(), kind);
+            let toml_text = toml::to_string(&kind).unwrap();
+            assert_eq!(toml::from_str::<ControllerKind>(&toml_text).unwrap(), kind);
+        }
+        let linear: ControllerKind = serde_json::from_str(r#"{"kind":"linear"}"#).unwrap();
+        assert_eq!(linear, ControllerKind::default());
+        let nonlinear: ControllerKind =
+            toml::from_str("kind = \"nonlinear\"\nf_sat = 8.0\n").unwrap();
+        assert_eq!(
+            nonlinear,
+            ControllerKind::Nonlinear(NonlinearAccommodationParams {
+                gain: 1.0,
+                f_sat: 8.0
+            })
+        );
+        let stock: ControllerKind = serde_json::from_str(r#"{"kind":"stock"}"#).unwrap();
+        assert_eq!(stock, ControllerKind::Stock);
+        assert!(serde_json::from_str::<ControllerKind>(r#"{"kind":"linear","gama":0.3}"#).is_err());
+        assert!(serde_json::from_str::<ControllerKind>(r#"{"kind":"pid"}"#).is_err());
+    }
+}

@@ -1,0 +1,101 @@
+//! A control cycle must not touch the heap: allocation can block in a real-time loop.
+//!
+//! A counting global allocator tallies allocations per thread, so the test harness's own
+//! threads cannot disturb the count.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::hint::black_box;
+
+use pih_control::{
+    ControlInput, Controller, ControllerKind, LinearAccommodationParams,
+    NonlinearAccommodationParams, StepStatus, Vector6,
+};
+
+thread_local! {
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+struct Counting;
+
+impl Counting {
+    fn record() {
+        // `try_with`: allocations during thread teardown must not panic in the allocator.
+        let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
+    }
+}
+
+// SAFETY: every call is forwarded unchanged to the system allocator.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        Self::record();
+        unsafe { System.alloc(layout) }
+    }
+
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        Self::record();
+        unsafe { System.alloc_zeroed(layout) }
+    }
+
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        Self::record();
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations() -> usize {
+    ALLOCATIONS.with(Cell::get)
+}
+
+#[test]
+fn the_counter_sees_allocations() {
+    let before = allocations();
+    let v = black_box(Vec::<u64>::with_capacity(16));
+    drop(v);
+    assert!(allocations() > before);
+}
+
+#[test]
+fn ten_thousand_steps_allocate_nothing() {
+    let kinds = [
+        ControllerKind::Stock,
+        ControllerKind::Linear(LinearAccommodationParams {
+            gamma: 0.35,
+            gain: [1e-6, 1e-6, 5e-7, 1e-4, 1e-4, 1e-4],
+        }),
+        ControllerKind::Nonlinear(NonlinearAccommodationParams::default()),
+    ];
+    for kind in kinds {
+        let mut controller = kind.build().unwrap();
+        controller.reset(Vector6::new(0.0, 0.0, 1e-3, 0.0, 0.0, 0.0));
+        let increment = Vector6::new(2e-7, -1e-7, -1e-5, 0.0, 1e-6, 0.0);
+        let stiffness = 2e5;
+        let mut held = 0;
+
+        let before = allocations();
+        for k in 0..10_000u32 {
+            // A spring wall at z = 0, plus an occasional corrupt sample.
+            let depth = (-controller.command()[2]).max(0.0);
+            let mut wrench = Vector6::new(0.1, -0.2, stiffness * depth, 0.01, 0.0, -0.01);
+            if k % 997 == 500 {
+                wrench[3] = f64::NAN;
+            }
+            let out = controller.step(black_box(&ControlInput::new(increment, wrench)));
+            if out.status == StepStatus::HeldNonFiniteInput {
+                held += 1;
+            }
+            black_box(out);
+        }
+        let during = allocations() - before;
+
+        assert_eq!(during, 0, "{} allocated {during} times", kind.name());
+        assert_eq!(held, 10, "{}", kind.name());
+    }
+}

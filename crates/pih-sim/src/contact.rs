@@ -1,0 +1,472 @@
+//! Contact between the peg and the fixture: an elastic foundation (Winkler layer) sampled from
+//! both sides.
+//!
+//! - Each sample of the peg's surface that penetrates one of the fixture's faces carries a normal
+//!   pressure proportional to its penetration (the foundation modulus, Pa/m) over the area it
+//!   stands for, times the share of its footprint the face supports.
+//! - Each sample of the fixture's rounded convex edges that penetrates the peg carries the line
+//!   load of a cylinder of the fillet's radius pressed into the same foundation,
+//!   q = 4/3 k δ √(2 r δ) per unit length, the integral of the foundation's pressure over the
+//!   fillet's contact width.
+//!
+//! Both get Hunt-Crossley damping and a tangential elastic displacement (their stick state)
+//! capped by Coulomb's law. The wrench is the sum over the samples actually in contact: it comes
+//! from the geometry in contact, nothing else.
+//!
+//! The integrator is implicit, so [`ContactModel::evaluate`] also returns the contact's stiffness
+//! and damping projected for a step of length h. Nothing here allocates after construction.
+
+use nalgebra::{Matrix3, Matrix6, Point3, Rotation3, Vector3, Vector6};
+
+use crate::config::ContactConfig;
+use crate::fixture::{EdgeSample, Fixture};
+use crate::peg::{PegShape, PegSurface};
+
+/// What the contact contributes to one implicit step, about the body's reference point O (the
+/// centre of the tip), axes of W.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactLoad {
+    /// Wrench of the fixture on the peg at the current pose [f; m about O], N and N·m.
+    pub wrench: Vector6<f64>,
+    /// The linear contact model's wrench at the current pose, which the implicit step
+    /// extrapolates: `wrench` plus the pull of gaps the step is about to close (speculative
+    /// samples), so that a step starting out of contact still meets the contact's stiffness.
+    pub solver_wrench: Vector6<f64>,
+    /// h²·K: the contact's stiffness for a step of length h, in the body's generalised
+    /// coordinates [δp; δθ]. (Its Hunt-Crossley damping stays explicit: at the control step its
+    /// share of the implicit matrix, h·c against h²·k, is δ·d/h, below 1e-3.)
+    pub step_matrix: Matrix6<f64>,
+    /// K·[v; ω]: the contact's stiffness applied to the body's velocity.
+    pub stiffness_velocity: Vector6<f64>,
+    /// Elastic energy stored in the contact (normal and stick springs), J.
+    pub elastic_energy: f64,
+    /// Number of samples in contact or about to be.
+    pub active: usize,
+}
+
+/// A sample's normal law at its current penetration.
+struct NormalLaw {
+    /// Normal force, N (≥ 0).
+    f_n: f64,
+    /// The linear model the implicit step uses at this pose, N: the force itself, or for a gap
+    /// the step may close, stiffness times the (negative) penetration.
+    f_lin: f64,
+    /// Normal stiffness, N/m.
+    k_n: f64,
+    /// Tangential stiffness, N/m.
+    k_t: f64,
+    /// Stored energy, J.
+    energy: f64,
+}
+
+/// Sums of one evaluation.
+#[derive(Default)]
+struct Sums {
+    wrench: Vector6<f64>,
+    solver_wrench: Vector6<f64>,
+    /// Row-major packed lower triangle of Σ (k_n - w_t) g gᵀ.
+    lower: [f64; 21],
+    /// Σ w_t, Σ w_t r, and the packed lower triangle of Σ w_t r rᵀ (tangential stick stiffness),
+    /// assembled into Jᵀ J at the end.
+    s0: f64,
+    s1: Vector3<f64>,
+    s2: [f64; 6],
+    energy: f64,
+}
+
+/// A run of consecutive edge samples with a sphere (W) that contains them.
+#[derive(Debug, Clone)]
+struct EdgeArc {
+    centre: Point3<f64>,
+    radius: f64,
+    samples: std::ops::Range<usize>,
+}
+
+/// Largest number of edge samples in one culling arc.
+const EDGE_ARC_SAMPLES: usize = 6;
+
+/// The contact model's parameters and state for one peg against one fixture.
+#[derive(Debug, Clone)]
+pub struct ContactModel {
+    surface: PegSurface,
+    shape: PegShape,
+    edges: Vec<EdgeSample>,
+    edge_arcs: Vec<EdgeArc>,
+    params: ContactConfig,
+    /// Tangential elastic displacement of each sample (surface samples, then edge samples)
+    /// relative to the other body, W, m.
+    anchors: Vec<Vector3<f64>>,
+    /// Step at which each sample was last in contact, to forget stick states after separation.
+    last_contact: Vec<u64>,
+    active_len: usize,
+    step: u64,
+    /// Length of the previous step, s: the stick states advance by it at the next evaluation.
+    last_h: f64,
+    /// Index of the first ring of the cylindrical side (all later rings have the same radius).
+    side_start: usize,
+    /// Square of the distance from the peg's axis beyond which no edge sample can touch it, m².
+    clear_radius2: f64,
+    /// Farthest distance of a surface sample from O, m.
+    extent: f64,
+}
+
+impl ContactModel {
+    /// A model of the peg (`surface`, `shape`) against a fixture's rounded `edges`.
+    pub fn new(
+        surface: PegSurface,
+        shape: PegShape,
+        edges: Vec<EdgeSample>,
+        params: ContactConfig,
+    ) -> Self {
+        let n = surface.samples.len() + edges.len();
+        let outer = surface.rings.last().map_or(0.0, |r| r.radius);
+        let side_start = surface.rings.len()
+            - surface
+                .rings
+                .iter()
+                .rev()
+                .take_while(|r| r.radius == outer)
+                .count();
+        let edge_arcs = edges
+            .chunks(EDGE_ARC_SAMPLES)
+            .enumerate()
+            .map(|(i, chunk)| {
+                let sum: Vector3<f64> = chunk.iter().map(|e| e.position.coords).sum();
+                let centre = Point3::from(sum / chunk.len() as f64);
+                let radius = chunk
+                    .iter()
+                    .map(|e| (e.position - centre).norm() + e.radius)
+                    .fold(0.0, f64::max);
+                let start = i * EDGE_ARC_SAMPLES;
+                EdgeArc {
+                    centre,
+                    radius,
+                    samples: start..start + chunk.len(),
+                }
+            })
+            .collect();
+        let clear_radius2 = (outer + edges.iter().map(|e| e.radius).fold(0.0, f64::max)).powi(2);
+        let extent = surface
+            .samples
+            .iter()
+            .map(|s| s.position.coords.norm())
+            .fold(0.0, f64::max);
+        Self {
+            surface,
+            shape,
+            edges,
+            edge_arcs,
+            params,
+            anchors: vec![Vector3::zeros(); n],
+            last_contact: vec![0; n],
+            active_len: 0,
+            step: 1,
+            last_h: 0.0,
+            side_start,
+            clear_radius2,
+            extent,
+        }
+    }
+
+    /// The sampled surface.
+    pub fn surface(&self) -> &PegSurface {
+        &self.surface
+    }
+
+    /// The fixture's edge samples.
+    pub fn edges(&self) -> &[EdgeSample] {
+        &self.edges
+    }
+
+    /// Evaluates the contact for the body at position `p` (of O, W) and orientation `rot` (P to W)
+    /// moving with velocity `v` and angular velocity `w` (W), for an implicit step of length `h`.
+    ///
+    /// Samples not yet touching but closing a gap the step would cross are included with their
+    /// stiffness and the (pulling) force of the linear model at their gap, so that a step that
+    /// starts out of contact cannot run deep into it. A sample's stick state first advances by
+    /// the displacement of its point over the previous step, taken with the velocity that step
+    /// ended with (the backward-Euler update the implicit step assumed).
+    pub fn evaluate<F: Fixture + ?Sized>(
+        &mut self,
+        fixture: &F,
+        p: &Vector3<f64>,
+        rot: &Rotation3<f64>,
+        v: &Vector3<f64>,
+        w: &Vector3<f64>,
+        h: f64,
+    ) -> ContactLoad {
+        self.step += 1;
+        self.active_len = 0;
+        let rm: Matrix3<f64> = *rot.matrix();
+        let axis = rm.column(2).into_owned();
+        let tilt = (1.0 - axis.z * axis.z).max(0.0).sqrt();
+        let top = fixture.top();
+        let (kf, damping) = (self.params.foundation_modulus, self.params.damping);
+        let mut sums = Sums::default();
+        let h_prev = self.last_h;
+        self.last_h = h;
+        // No point of the peg moves farther than this during the step.
+        let reach = h * (v.norm() + w.norm() * self.extent);
+
+        // Peg surface against the fixture's faces.
+        for ring_index in 0..self.surface.rings.len() {
+            let ring = &self.surface.rings[ring_index];
+            let z_min = p.z + axis.z * ring.height - ring.radius * tilt;
+            if z_min > top + reach {
+                // Side rings only climb: once one clears the fixture, the rest do too.
+                if ring_index >= self.side_start && axis.z > 0.0 {
+                    break;
+                }
+                continue;
+            }
+            // A ring whose circle fits in a ball clear of the fixture (a face ring over the hole).
+            let footprint = self.surface.arcs[ring.arcs.start].footprint;
+            let centre = Point3::from(p + axis * ring.height);
+            if fixture.signed_distance(&centre) > ring.radius + fixture.margin(footprint) + reach {
+                continue;
+            }
+            for arc_index in ring.arcs.clone() {
+                let arc = &self.surface.arcs[arc_index];
+                let c = p + mat_vec(&rm, &arc.centre.coords);
+                if c.z - arc.radius > top + reach
+                    || fixture.signed_distance(&Point3::from(c))
+                        > arc.radius + fixture.margin(arc.footprint) + reach
+                {
+                    continue;
+                }
+                for index in arc.samples.clone() {
+                    let s = self.surface.samples[index];
+                    let r = mat_vec(&rm, &s.position.coords);
+                    let x = Point3::from(p + r);
+                    if x.z >= top + reach {
+                        continue;
+                    }
+                    let normal = mat_vec(&rm, &s.normal);
+                    let Some(pen) = fixture.contact(&x, &normal, s.footprint, reach) else {
+                        continue;
+                    };
+                    let n = pen.normal;
+                    let vi = v + w.cross(&r);
+                    let rate = -vi.dot(&n);
+                    if pen.depth <= 0.0 && pen.depth + h * rate <= 0.0 {
+                        continue;
+                    }
+                    let k = kf * s.area * pen.coverage;
+                    let law = if pen.depth > 0.0 {
+                        let f = k * pen.depth * (1.0 + damping * rate);
+                        NormalLaw {
+                            f_n: f,
+                            f_lin: f,
+                            k_n: k * (1.0 + damping * rate),
+                            k_t: self.params.tangential_ratio * k,
+                            energy: 0.5 * k * pen.depth * pen.depth,
+                        }
+                    } else {
+                        NormalLaw {
+                            f_n: 0.0,
+                            f_lin: k * pen.depth,
+                            k_n: k,
+                            k_t: 0.0,
+                            energy: 0.0,
+                        }
+                    };
+                    self.add(&mut sums, index, r, n, vi, law, h_prev);
+                }
+            }
+        }
+
+        // The fixture's rounded edges against the peg. Their line load starts softly (as δ^1.5),
+        // so they need no speculative treatment.
+        let rt = rm.transpose();
+        let offset = self.surface.samples.len();
+        for arc_index in 0..self.edge_arcs.len() {
+            let arc = &self.edge_arcs[arc_index];
+            if self
+                .shape
+                .distance_bound(&Point3::from(mat_vec(&rt, &(arc.centre.coords - p))))
+                > arc.radius
+            {
+                continue;
+            }
+            for e in arc.samples.clone() {
+                let edge = self.edges[e];
+                let x = Point3::from(mat_vec(&rt, &(edge.position.coords - p)));
+                // Below the tip's plane, or wide of the side: clear of the peg.
+                if x.z <= -edge.radius
+                    || x.x * x.x + x.y * x.y >= self.clear_radius2
+                    || self.shape.distance_bound(&x) >= edge.radius
+                {
+                    continue;
+                }
+                let (d, g) = self.shape.signed_distance(&x);
+                if d >= edge.radius {
+                    continue;
+                }
+                // The fillet meets the peg along -g; that must be one of the fillet's own normals,
+                // not one of the faces it joins (those contacts belong to the surface samples).
+                let n = -mat_vec(&rm, &g);
+                let [na, nb] = edge.normals;
+                let spine = na.cross(&nb);
+                if na.cross(&n).dot(&spine) < 0.0 || n.cross(&nb).dot(&spine) < 0.0 {
+                    continue;
+                }
+                let depth = edge.radius - d;
+                let r = edge.position.coords + n * d - p;
+                let vi = v + w.cross(&r);
+                let rate = -vi.dot(&n);
+                let width = (2.0 * edge.radius * depth).sqrt();
+                let q = 4.0 / 3.0 * kf * depth * width * edge.length;
+                let k_n = 2.0 * kf * width * edge.length;
+                let f = q * (1.0 + damping * rate);
+                let law = NormalLaw {
+                    f_n: f,
+                    f_lin: f,
+                    k_n: k_n * (1.0 + damping * rate),
+                    k_t: self.params.tangential_ratio * k_n,
+                    energy: 0.4 * q * depth,
+                };
+                self.add(&mut sums, offset + e, r, n, vi, law, h_prev);
+            }
+        }
+
+        let mut k = Matrix6::zeros();
+        let mut idx = 0;
+        for i in 0..6 {
+            for j in 0..=i {
+                k[(i, j)] = sums.lower[idx];
+                k[(j, i)] = sums.lower[idx];
+                idx += 1;
+            }
+        }
+        // w_t Jᵀ J summed: [[Σw I, -[Σwr]×], [[Σwr]×, Σw(|r|² I - r rᵀ)]].
+        let [a, b, c, d, e, f] = sums.s2;
+        let rr = Matrix3::new(a, b, d, b, c, e, d, e, f);
+        let cross = sums.s1.cross_matrix();
+        let mut jtj = Matrix6::zeros();
+        jtj.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(Matrix3::identity() * sums.s0));
+        jtj.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-cross));
+        jtj.fixed_view_mut::<3, 3>(3, 0).copy_from(&cross);
+        jtj.fixed_view_mut::<3, 3>(3, 3)
+            .copy_from(&(Matrix3::identity() * rr.trace() - rr));
+        k += jtj;
+        let twist = Vector6::new(v.x, v.y, v.z, w.x, w.y, w.z);
+        ContactLoad {
+            wrench: sums.wrench,
+            solver_wrench: sums.solver_wrench,
+            step_matrix: k * (h * h),
+            stiffness_velocity: k * twist,
+            elastic_energy: sums.energy,
+            active: self.active_len,
+        }
+    }
+
+    /// Adds one sample: its stick state, its wrench about O and its stiffness.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn add(
+        &mut self,
+        sums: &mut Sums,
+        index: usize,
+        r: Vector3<f64>,
+        n: Vector3<f64>,
+        vi: Vector3<f64>,
+        law: NormalLaw,
+        h_prev: f64,
+    ) {
+        // Damping can pull a separating sample's force below zero: it then carries nothing.
+        let (f_n, f_lin, k_n) = if law.f_lin > 0.0 || law.f_n == 0.0 {
+            (law.f_n.max(0.0), law.f_lin, law.k_n)
+        } else {
+            (0.0, 0.0, 0.0)
+        };
+        let k_t = law.k_t;
+        // The stick state lives in the tangent plane of the current normal; a sample that was not
+        // in contact on the previous step starts unstrained.
+        let mut u = if self.last_contact[index] + 1 == self.step {
+            self.anchors[index] + vi * h_prev
+        } else {
+            Vector3::zeros()
+        };
+        u -= n * n.dot(&u);
+        let mut f_t = -k_t * u;
+        let limit = self.params.friction * f_n;
+        let sticking = k_t > 0.0 && f_t.norm_squared() <= limit * limit;
+        if !sticking {
+            let norm = f_t.norm();
+            f_t = if norm > 0.0 {
+                f_t * (limit / norm)
+            } else {
+                Vector3::zeros()
+            };
+            u = if k_t > 0.0 {
+                -f_t / k_t
+            } else {
+                Vector3::zeros()
+            };
+        }
+        self.anchors[index] = u;
+        self.last_contact[index] = self.step;
+        let f = n * f_n + f_t;
+        let m = r.cross(&f);
+        sums.wrench += Vector6::new(f.x, f.y, f.z, m.x, m.y, m.z);
+        let fl = n * f_lin + f_t;
+        let ml = r.cross(&fl);
+        sums.solver_wrench += Vector6::new(fl.x, fl.y, fl.z, ml.x, ml.y, ml.z);
+        sums.energy += law.energy + 0.5 * k_t * u.norm_squared();
+
+        // Stiffness Jᵀ (k_n n nᵀ + w_t (I - n nᵀ)) J with J = [I, -[r]×]: a rank-one term along
+        // g = [n; r × n] plus w_t Jᵀ J, kept as sums of w_t, w_t r and w_t r rᵀ.
+        let w_t = if sticking { k_t } else { 0.0 };
+        let rn = r.cross(&n);
+        let g = [n.x, n.y, n.z, rn.x, rn.y, rn.z];
+        let weight = k_n - w_t;
+        if n.x == 0.0 && n.y == 0.0 {
+            // A horizontal face (most contacts): g = [0, 0, n_z, r_y n_z, -r_x n_z, 0].
+            for (k, (i, j)) in [(2, 2), (3, 2), (3, 3), (4, 2), (4, 3), (4, 4)]
+                .into_iter()
+                .enumerate()
+            {
+                sums.lower[LOWER_ZXY[k]] += weight * g[i] * g[j];
+            }
+        } else {
+            let mut k = 0;
+            for i in 0..6 {
+                let wi = weight * g[i];
+                for gj in &g[..=i] {
+                    sums.lower[k] += wi * gj;
+                    k += 1;
+                }
+            }
+        }
+        if w_t > 0.0 {
+            sums.s0 += w_t;
+            sums.s1 += r * w_t;
+            for (acc, x) in sums.s2.iter_mut().zip([
+                r.x * r.x,
+                r.y * r.x,
+                r.y * r.y,
+                r.z * r.x,
+                r.z * r.y,
+                r.z * r.z,
+            ]) {
+                *acc += x * w_t;
+            }
+        }
+        self.active_len += 1;
+    }
+}
+
+/// M v for a 3x3 matrix, written out: the hot loops' transforms compile to straight-line code.
+#[inline(always)]
+fn mat_vec(m: &Matrix3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
+    Vector3::new(
+        m.m11 * v.x + m.m12 * v.y + m.m13 * v.z,
+        m.m21 * v.x + m.m22 * v.y + m.m23 * v.z,
+        m.m31 * v.x + m.m32 * v.y + m.m33 * v.z,
+    )
+}
+
+/// Positions of the (z, rx, ry) block's lower-triangle entries (2,2), (3,2), (3,3), (4,2), (4,3),
+/// (4,4) in the row-major packed lower triangle of a 6x6 matrix.
+const LOWER_ZXY: [usize; 6] = [5, 8, 9, 12, 13, 14];

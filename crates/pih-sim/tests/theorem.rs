@@ -1,0 +1,137 @@
+//! The convergence theorem of section IV-C on the simulated test bed: under a constant-velocity
+//! reference, the accommodation controllers' contact force settles (|f[k] - f[k-1]| falls below
+//! a small epsilon and stays there), the stock controller's keeps rising, and the linear
+//! controller settles at the force its fixed point predicts.
+
+use pih_control::LinearAccommodation;
+use pih_sim::{Flow, Scenario, TestBedConfig, run_episode};
+
+/// Noise-free test bed with the misalignment's peg resting across the hole's edge.
+fn quiet(k_s: f64, k_f: f64) -> TestBedConfig {
+    let mut cfg = TestBedConfig::default();
+    cfg.sensor.noise_std = [0.0; 6];
+    cfg.stiffness.translational = [k_s; 3];
+    let d = 2.0 * (k_s * cfg.body.mass).sqrt();
+    cfg.stiffness.translational_damping = [d; 3];
+    cfg.contact.foundation_modulus = k_f;
+    cfg.trajectory.duration = 40.0;
+    cfg
+}
+
+/// Vertical compensated force per control cycle.
+fn forces(cfg: &TestBedConfig, controller: &str) -> Vec<f64> {
+    let kind = cfg.controllers.kind(controller).unwrap();
+    let mut f = Vec::new();
+    run_episode(cfg, &kind, &Scenario::misaligned(0.002, -0.001), 3, |s| {
+        f.push(s.wrench[2]);
+        Flow::Continue
+    })
+    .unwrap();
+    f
+}
+
+/// First index after which every step-to-step change stays below `eps`.
+fn settles(f: &[f64], eps: f64) -> Option<usize> {
+    let last_big = f.windows(2).rposition(|w| (w[1] - w[0]).abs() >= eps);
+    match last_big {
+        Some(i) if i + 2 >= f.len() => None,
+        Some(i) => Some(i + 1),
+        None => Some(0),
+    }
+}
+
+#[test]
+fn linear_accommodation_settles_at_its_fixed_point() {
+    for &(k_s, k_f, k_a, gamma) in &[
+        (2000.0, 7.0e10, 1.1e-6, 0.35),
+        (1000.0, 7.0e10, 2.0e-6, 0.35),
+        (4000.0, 2.0e10, 0.6e-6, 0.5),
+        (2000.0, 5.0e11, 1.5e-6, 0.3),
+        (3000.0, 7.0e10, 0.8e-6, 0.6),
+    ] {
+        let mut cfg = quiet(k_s, k_f);
+        cfg.controllers.linear.gamma = gamma;
+        cfg.controllers.linear.gain[2] = k_a;
+        let f = forces(&cfg, "linear");
+        let k = settles(&f, 1e-4)
+            .unwrap_or_else(|| panic!("K_s {k_s} K_f {k_f} K_a {k_a} γ {gamma}: no settling"));
+        assert!(k < f.len() * 3 / 4, "settled late: {k} of {}", f.len());
+        let ctrl = LinearAccommodation::new(cfg.controllers.linear).unwrap();
+        let dx = pih_control::Vector6::new(
+            0.0,
+            0.0,
+            -cfg.trajectory.speed * cfg.timing.dt,
+            0.0,
+            0.0,
+            0.0,
+        );
+        let expected = ctrl.fixed_point_force(&dx)[2];
+        let got = *f.last().unwrap();
+        assert!(
+            (got - expected).abs() / expected < 0.01,
+            "K_s {k_s}: settled at {got} N, fixed point {expected} N"
+        );
+    }
+}
+
+#[test]
+fn nonlinear_accommodation_settles() {
+    for &(k_s, k_f, k_a, f_sat) in &[
+        (2000.0, 7.0e10, 1.5, 5.0),
+        (1000.0, 2.0e10, 3.0, 8.0),
+        (4000.0, 5.0e11, 1.0, 3.0),
+    ] {
+        let mut cfg = quiet(k_s, k_f);
+        cfg.controllers.nonlinear.gain = k_a;
+        cfg.controllers.nonlinear.f_sat = f_sat;
+        let f = forces(&cfg, "nonlinear");
+        // The sigmoid never reaches 1, so the force creeps up logarithmically; its per-cycle
+        // change still falls below any epsilon, which is what the theorem states.
+        let k = settles(&f, 2e-3).unwrap_or_else(|| panic!("K_s {k_s}: no settling"));
+        assert!(k < f.len() / 2, "settled late: {k} of {}", f.len());
+        let last = *f.last().unwrap();
+        assert!(
+            last > f_sat && last < f_sat + 8.0 / k_a,
+            "settled at {last} N for f_sat {f_sat} N"
+        );
+    }
+}
+
+#[test]
+fn stock_controller_force_keeps_rising() {
+    let cfg = quiet(2000.0, 7.0e10);
+    let f = forces(&cfg, "stock");
+    let n = f.len();
+    let (a, b, c) = (f[n / 2], f[3 * n / 4], f[n - 1]);
+    assert!(b > a + 10.0 && c > b + 10.0, "{a} {b} {c}");
+    // It grows as the reference advances: K_s v per second (series with the stiff contact).
+    let rate = (c - b) / ((n - 1 - 3 * n / 4) as f64 * cfg.timing.dt);
+    let expected = 2000.0 * cfg.trajectory.speed;
+    assert!(
+        (rate / expected - 1.0).abs() < 0.1,
+        "rate {rate} N/s vs {expected}"
+    );
+}
+
+#[test]
+fn nonlinear_settles_lower_than_linear() {
+    let cfg = quiet(2000.0, 7.0e10);
+    let lin = forces(&cfg, "linear");
+    let non = forces(&cfg, "nonlinear");
+    assert!(non.last().unwrap() < lin.last().unwrap());
+}
+
+#[test]
+fn controllers_stay_stable_with_longer_link_delays() {
+    let mut cfg = quiet(2000.0, 7.0e10);
+    cfg.timing.sensor_delay = 4;
+    cfg.timing.command_delay = 4;
+    for c in ["linear", "nonlinear"] {
+        let f = forces(&cfg, c);
+        assert!(
+            settles(&f, 2e-3).is_some(),
+            "{c} did not settle with 4+4 cycles of delay"
+        );
+        assert!(f.iter().all(|x| x.is_finite() && *x < 30.0), "{c}");
+    }
+}
