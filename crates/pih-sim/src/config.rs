@@ -431,8 +431,12 @@ impl TestBedConfig {
 
     /// Parses a TOML document (missing fields take their defaults) and validates it.
     pub fn from_toml(text: &str) -> Result<Self, SimError> {
-        let cfg: Self =
-            toml::from_str(text).map_err(|e| SimError::Config(e.message().to_string()))?;
+        let cfg: Self = toml::from_str(text).map_err(|e| {
+            let line = e.span().map_or(0, |s| {
+                text[..s.start.min(text.len())].matches('\n').count() + 1
+            });
+            SimError::Config(format!("line {line}: {}", e.message().trim()))
+        })?;
         cfg.validate()?;
         Ok(cfg)
     }

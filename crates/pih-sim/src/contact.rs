@@ -63,7 +63,8 @@ struct NormalLaw {
 #[derive(Default)]
 struct Sums {
     wrench: Vector6<f64>,
-    solver_wrench: Vector6<f64>,
+    /// Solver wrench minus wrench: the speculative samples' pull.
+    speculative: Vector6<f64>,
     /// Row-major packed lower triangle of Σ (k_n - w_t) g gᵀ.
     lower: [f64; 21],
     /// Σ w_t, Σ w_t r, and the packed lower triangle of Σ w_t r rᵀ (tangential stick stiffness),
@@ -222,14 +223,14 @@ impl ContactModel {
             // A ring whose circle fits in a ball clear of the fixture (a face ring over the hole).
             let footprint = self.surface.arcs[ring.arcs.start].footprint;
             let centre = Point3::from(p + axis * ring.height);
-            if fixture.signed_distance(&centre) > ring.radius + fixture.margin(footprint) + reach {
+            if fixture.distance_bound(&centre) > ring.radius + fixture.margin(footprint) + reach {
                 continue;
             }
             for arc_index in ring.arcs.clone() {
                 let arc = &self.surface.arcs[arc_index];
                 let c = p + mat_vec(&rm, &arc.centre.coords);
                 if c.z - arc.radius > top + reach
-                    || fixture.signed_distance(&Point3::from(c))
+                    || fixture.distance_bound(&Point3::from(c))
                         > arc.radius + fixture.margin(arc.footprint) + reach
                 {
                     continue;
@@ -353,7 +354,7 @@ impl ContactModel {
         let twist = Vector6::new(v.x, v.y, v.z, w.x, w.y, w.z);
         ContactLoad {
             wrench: sums.wrench,
-            solver_wrench: sums.solver_wrench,
+            solver_wrench: sums.wrench + sums.speculative,
             step_matrix: k * (h * h),
             stiffness_velocity: k * twist,
             elastic_energy: sums.energy,
@@ -410,14 +411,19 @@ impl ContactModel {
         let f = n * f_n + f_t;
         let m = r.cross(&f);
         sums.wrench += Vector6::new(f.x, f.y, f.z, m.x, m.y, m.z);
-        let fl = n * f_lin + f_t;
-        let ml = r.cross(&fl);
-        sums.solver_wrench += Vector6::new(fl.x, fl.y, fl.z, ml.x, ml.y, ml.z);
+        if f_lin != f_n {
+            // What the linear model adds: the pull of a closing gap.
+            let fl = n * (f_lin - f_n);
+            let ml = r.cross(&fl);
+            sums.speculative += Vector6::new(fl.x, fl.y, fl.z, ml.x, ml.y, ml.z);
+        }
         sums.energy += law.energy + 0.5 * k_t * u.norm_squared();
 
         // Stiffness Jᵀ (k_n n nᵀ + w_t (I - n nᵀ)) J with J = [I, -[r]×]: a rank-one term along
-        // g = [n; r × n] plus w_t Jᵀ J, kept as sums of w_t, w_t r and w_t r rᵀ.
-        let w_t = if sticking { k_t } else { 0.0 };
+        // g = [n; r × n] plus w_t Jᵀ J, kept as sums of w_t, w_t r and w_t r rᵀ. The tangential
+        // stiffness stays in whether the sample sticks or slips: dropping it on slip lets the step
+        // overshoot and the next one stick again, a two-cycle chatter of the lateral force.
+        let w_t = k_t;
         let rn = r.cross(&n);
         let g = [n.x, n.y, n.z, rn.x, rn.y, rn.z];
         let weight = k_n - w_t;

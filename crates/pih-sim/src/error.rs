@@ -15,8 +15,8 @@ pub enum SimError {
         /// What is allowed.
         allowed: &'static str,
     },
-    /// A configuration document that does not parse.
-    #[error("configuration: {0}")]
+    /// A configuration document that does not parse: where and why.
+    #[error("{0}")]
     Config(String),
     /// A controller parameter rejected by the control crate.
     #[error(transparent)]

@@ -47,6 +47,10 @@ pub trait Fixture: Send + Sync {
     /// exceed the true distance, so that a sphere of radius r around `p` cannot touch the fixture
     /// when it returns more than r + [`Fixture::margin`].
     fn signed_distance(&self, p: &Point3<f64>) -> f64;
+    /// A cheaper lower bound of [`Fixture::signed_distance`] for culling, m.
+    fn distance_bound(&self, p: &Point3<f64>) -> f64 {
+        self.signed_distance(p)
+    }
     /// How much farther than its signed distance a sample of footprint radius `footprint` may be
     /// and still report contact, m.
     fn margin(&self, footprint: f64) -> f64;
@@ -217,6 +221,19 @@ impl Fixture for HolePlate {
         let (dx, dy) = (p.x - self.axis.x, p.y - self.axis.y);
         self.profile_distance(&Vector2::new((dx * dx + dy * dy).sqrt(), p.z))
             .0
+    }
+
+    fn distance_bound(&self, p: &Point3<f64>) -> f64 {
+        // The solid lies below z = 0, and above the hole's bottom only at ρ ≥ R_h: the distance
+        // to either superset of it is a lower bound of the distance to it.
+        let (dx, dy) = (p.x - self.axis.x, p.y - self.axis.y);
+        let rho = (dx * dx + dy * dy).sqrt();
+        let hole = if p.z > self.bottom {
+            (self.radius - rho).min(p.z - self.bottom)
+        } else {
+            f64::NEG_INFINITY
+        };
+        p.z.max(hole)
     }
 
     fn margin(&self, footprint: f64) -> f64 {
@@ -410,6 +427,17 @@ mod tests {
             .unwrap();
         assert!((c.depth - 2e-5).abs() < 1e-12);
         assert!((c.normal + Vector3::x()).norm() < 1e-12);
+    }
+
+    #[test]
+    fn the_culling_bound_never_exceeds_the_distance() {
+        let p = plate(0.0008, 0.0002);
+        for i in 0..200 {
+            for j in 0..200 {
+                let q = at(&p, i as f64 * 1e-4, 0.003 - j as f64 * 2e-4);
+                assert!(p.distance_bound(&q) <= p.signed_distance(&q) + 1e-15, "{q}");
+            }
+        }
     }
 
     #[test]

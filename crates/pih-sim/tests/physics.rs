@@ -139,25 +139,54 @@ fn stiff_contact_with_a_compliant_wrist_tips_about_the_chord() {
 
 #[test]
 fn sensed_force_is_the_stiffness_times_the_tracking_error_in_quasi_steady_contact() {
-    // Assumption 1 of the paper, with the default (noisy) sensor.
+    // Assumption 1 of the paper, on every force axis, with the default (noisy) sensor.
     let cfg = TestBedConfig::default();
     let kind = cfg.controllers.kind("linear").unwrap();
     let mut ep = Episode::new(&cfg, &kind, &Scenario::misaligned(0.002, 0.001), 5).unwrap();
-    let (mut err, mut n) = (0.0f64, 0);
+    let mut worst = [0.0f64; 3];
+    let mut n = 0;
     while let Some(s) = ep.step() {
         if s.t > 20.0 {
             let bed = ep.test_bed();
-            let dz = bed.pose()[2] - bed.applied_command()[2];
-            let predicted = cfg.stiffness.translational[2] * dz;
-            err = err.max((s.wrench[2] - predicted).abs());
+            // The sensed force in W's axes against K_s (x - x_c) from the measured pose.
+            let f = bed.state().orientation * s.wrench.fixed_rows::<3>(0).into_owned();
+            for i in 0..3 {
+                let predicted =
+                    cfg.stiffness.translational[i] * (bed.pose()[i] - bed.applied_command()[i]);
+                worst[i] = worst[i].max((f[i] - predicted).abs());
+            }
             n += 1;
         }
     }
     assert!(n > 1000);
-    assert!(
-        err < 5.0 * cfg.sensor.noise_std[2],
-        "largest deviation {err} N"
-    );
+    for (i, (w, sd)) in worst.iter().zip(cfg.sensor.noise_std).enumerate() {
+        assert!(*w < 5.0 * sd, "axis {i}: largest deviation {w} N");
+    }
+}
+
+#[test]
+fn steady_contact_does_not_chatter() {
+    // With the default noisy sensor, the lateral force changes from one cycle to the next by no
+    // more than the noise does, but for the odd slip of the peg under the stock controller's
+    // growing load; a stick-slip limit cycle would flip it by newtons every cycle.
+    let cfg = TestBedConfig::default();
+    for controller in ["stock", "linear", "nonlinear"] {
+        let kind = cfg.controllers.kind(controller).unwrap();
+        let mut ep = Episode::new(&cfg, &kind, &Scenario::misaligned(0.002, 0.001), 1).unwrap();
+        let (mut prev, mut jumps) = (Vector6::<f64>::zeros(), 0);
+        let limit = 8.0 * cfg.sensor.noise_std[0];
+        while let Some(s) = ep.step() {
+            let jump = (s.wrench[0] - prev[0])
+                .abs()
+                .max((s.wrench[1] - prev[1]).abs());
+            jumps += usize::from(s.t > 10.0 && jump > limit);
+            prev = s.wrench;
+        }
+        assert!(
+            jumps <= 10,
+            "{controller}: lateral force jumped by more than {limit} N in {jumps} cycles"
+        );
+    }
 }
 
 #[test]
