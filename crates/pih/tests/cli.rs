@@ -1,0 +1,329 @@
+//! End-to-end tests of the `pih` binary: files written, their formats, and the error contract
+//! (one line on stderr, exit code 2 for bad input).
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use pih_sim::TestBedConfig;
+use serde_json::Value;
+
+fn pih(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_pih"))
+        .args(args)
+        .output()
+        .expect("the pih binary runs")
+}
+
+/// A fresh folder for one test, named after it and this process.
+fn scratch(test: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("pih-cli-{test}-{}", std::process::id()));
+    let _ = fs::remove_dir_all(&dir);
+    fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// Exit code 2 and exactly one line on stderr; returns that line.
+fn usage_error(args: &[&str]) -> String {
+    let out = pih(args);
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "args {args:?}, stderr {err}");
+    assert_eq!(err.lines().count(), 1, "args {args:?}, stderr {err:?}");
+    assert!(err.ends_with('\n'));
+    err
+}
+
+fn simulate(dir: &Path, controller: &str, misalignment: &str) -> Value {
+    let out_dir = dir.to_str().unwrap();
+    let out = pih(&[
+        "simulate",
+        "--controller",
+        controller,
+        "--misalignment-mm",
+        misalignment,
+        "--out",
+        out_dir,
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains(controller) && stdout.contains("peak force"),
+        "{stdout}"
+    );
+    for name in ["trace.csv", "summary.json", "force.png", "force.svg"] {
+        assert!(dir.join(name).is_file(), "{name} missing");
+    }
+    serde_json::from_str(&fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+fn assert_png(path: &Path) {
+    let bytes = fs::read(path).unwrap();
+    assert!(
+        bytes.starts_with(b"\x89PNG\r\n\x1a\n"),
+        "{} is no PNG",
+        path.display()
+    );
+}
+
+fn assert_svg(path: &Path) {
+    let text = fs::read_to_string(path).unwrap();
+    assert!(text.starts_with("<svg") && text.trim_end().ends_with("</svg>"));
+}
+
+#[test]
+fn simulate_small_misalignment_inserts_and_writes_everything() {
+    let dir = scratch("simulate_small");
+    let s = simulate(&dir, "linear", "0.2,0.1");
+    assert_eq!(s["schema_version"], 1);
+    assert_eq!(s["program_version"], env!("CARGO_PKG_VERSION"));
+    assert_eq!(s["controller"], "linear");
+    assert_eq!(s["misalignment_mm"], serde_json::json!([0.2, 0.1]));
+    assert_eq!(s["seed"], 1);
+    assert_eq!(s["inserted"], true);
+    assert!(s["insertion_time_s"].as_f64().unwrap() > 0.0);
+    assert!(s["peak_force_n"].as_f64().is_some());
+    assert_eq!(s["steady_wrench"].as_array().unwrap().len(), 6);
+    assert_eq!(s["steady_wrench_frame"], "sensor S");
+    assert!(s["duration_s"].as_f64().unwrap() > 0.0);
+    assert!(s["steps"].as_u64().unwrap() > 0);
+    assert!(s["held_steps"].as_u64().is_some());
+    assert_eq!(s["config_units"], "SI");
+    // The embedded configuration is complete: it is the default again.
+    let cfg: TestBedConfig = serde_json::from_value(s["config"].clone()).unwrap();
+    assert_eq!(cfg, TestBedConfig::default());
+
+    let trace = fs::read_to_string(dir.join("trace.csv")).unwrap();
+    let mut lines = trace.lines();
+    assert_eq!(
+        lines.next(),
+        Some(
+            "t_s,ref_x_mm,ref_y_mm,ref_z_mm,cmd_x_mm,cmd_y_mm,cmd_z_mm,x_mm,y_mm,z_mm,\
+             rx_mrad,ry_mrad,rz_mrad,fx_n,fy_n,fz_n,mx_nm,my_nm,mz_nm"
+        )
+    );
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    // One row per control cycle after the tare, up to the end of the attempt.
+    let (first_t, last_t) = (rows[0][0], rows[rows.len() - 1][0]);
+    let expected = ((last_t - first_t) / cfg.timing.dt).round() as usize + 1;
+    assert_eq!(rows.len(), expected);
+    assert!((last_t + cfg.timing.dt - s["duration_s"].as_f64().unwrap()).abs() < 1e-6);
+    assert!(rows.iter().all(|r| r.len() == 19));
+    // Start pose in mm: the misalignment and the start height.
+    assert!((rows[0][7] - 0.2).abs() < 0.01 && (rows[0][8] - 0.1).abs() < 0.01);
+    assert!((rows[0][9] - cfg.trajectory.start_height * 1e3).abs() < 0.1);
+    assert_png(&dir.join("force.png"));
+    assert_svg(&dir.join("force.svg"));
+    // No temporary files are left behind.
+    assert!(
+        fs::read_dir(&dir).unwrap().all(|e| !e
+            .unwrap()
+            .file_name()
+            .to_string_lossy()
+            .starts_with('.'))
+    );
+    fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn simulate_large_misalignment_fails_and_presses_down() {
+    let dir = scratch("simulate_large");
+    let s = simulate(&dir, "linear", "2,1");
+    assert_eq!(s["inserted"], false);
+    assert!(s["insertion_time_s"].is_null());
+    let fz = s["steady_wrench"][2].as_f64().unwrap();
+    assert!(fz > 0.0, "steady fz {fz}");
+    fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn compare_writes_three_runs_and_the_comparison_plot() {
+    let dir = scratch("compare");
+    let out = pih(&[
+        "simulate",
+        "--compare",
+        "--misalignment-mm=-2,1",
+        "--seed",
+        "7",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let mut fz = Vec::new();
+    for name in ["stock", "linear", "nonlinear"] {
+        let sub = dir.join(name);
+        for file in ["trace.csv", "summary.json", "force.png", "force.svg"] {
+            assert!(sub.join(file).is_file(), "{name}/{file} missing");
+        }
+        let s: Value =
+            serde_json::from_str(&fs::read_to_string(sub.join("summary.json")).unwrap()).unwrap();
+        assert_eq!(s["controller"], name);
+        assert_eq!(s["seed"], 7);
+        fz.push(s["steady_wrench"][2].as_f64().unwrap());
+    }
+    // The stock controller keeps pressing; the accommodation controllers hold the force lower.
+    assert!(fz[0] > fz[1] && fz[0] > fz[2], "steady fz {fz:?}");
+    assert_png(&dir.join("force_compare.png"));
+    assert_svg(&dir.join("force_compare.svg"));
+    fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn bad_misalignment_is_a_one_line_usage_error() {
+    let dir = scratch("bad_misalignment");
+    let out_dir = dir.join("never");
+    for bad in ["abc", "1", "1,2,3", "100,0", "nan,0"] {
+        let err = usage_error(&[
+            "simulate",
+            "--controller",
+            "linear",
+            "--misalignment-mm",
+            bad,
+            "--out",
+            out_dir.to_str().unwrap(),
+        ]);
+        assert!(
+            err.contains("--misalignment-mm") && err.contains(bad),
+            "{err}"
+        );
+    }
+    assert!(!out_dir.exists(), "nothing is written on bad input");
+    fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn bad_controller_and_missing_choice_are_usage_errors() {
+    let err = usage_error(&[
+        "simulate",
+        "--controller",
+        "pid",
+        "--misalignment-mm",
+        "1,1",
+        "--out",
+        "x",
+    ]);
+    assert!(
+        err.contains("--controller") && err.contains("pid") && err.contains("nonlinear"),
+        "{err}"
+    );
+    usage_error(&["simulate", "--misalignment-mm", "1,1", "--out", "x"]);
+    usage_error(&[
+        "simulate",
+        "--controller",
+        "linear",
+        "--compare",
+        "--misalignment-mm",
+        "1,1",
+        "--out",
+        "x",
+    ]);
+    usage_error(&["bench", "--steps", "0"]);
+    usage_error(&["frobnicate"]);
+}
+
+#[test]
+fn config_file_errors_are_usage_errors() {
+    let dir = scratch("config_errors");
+    let out_dir = dir.join("out");
+    let run = |config: &Path| {
+        usage_error(&[
+            "simulate",
+            "--controller",
+            "linear",
+            "--misalignment-mm",
+            "1,1",
+            "--config",
+            config.to_str().unwrap(),
+            "--out",
+            out_dir.to_str().unwrap(),
+        ])
+    };
+    let missing = dir.join("missing.toml");
+    let err = run(&missing);
+    assert!(
+        err.contains("--config") && err.contains("missing.toml"),
+        "{err}"
+    );
+
+    let invalid = dir.join("invalid.toml");
+    fs::write(&invalid, "[timing]\ndt = -1\n").unwrap();
+    let err = run(&invalid);
+    assert!(
+        err.contains("timing.dt") && err.contains("invalid.toml"),
+        "{err}"
+    );
+
+    let unparsable = dir.join("unparsable.toml");
+    fs::write(&unparsable, "[peg]\nradus = 0.01\n").unwrap();
+    assert!(run(&unparsable).contains("radus"));
+
+    let err = usage_error(&["bench", "--config", invalid.to_str().unwrap()]);
+    assert!(err.contains("timing.dt"), "{err}");
+    assert!(!out_dir.exists());
+    fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn unwritable_output_is_a_runtime_failure() {
+    let dir = scratch("unwritable");
+    let file = dir.join("a-file");
+    fs::write(&file, "").unwrap();
+    let out = pih(&[
+        "simulate",
+        "--controller",
+        "stock",
+        "--misalignment-mm",
+        "1,1",
+        "--out",
+        file.join("sub").to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(stderr(&out).lines().count(), 1, "{}", stderr(&out));
+    fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn bench_json_is_one_line() {
+    let out = pih(&["bench", "--json", "--steps", "2000"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert_eq!(text.lines().count(), 1, "{text}");
+    let v: Value = serde_json::from_str(&text).unwrap();
+    assert!(v["control_steps_per_s"].as_f64().unwrap() > 0.0);
+    assert!(v["physics_substeps_per_control_step"].as_u64().unwrap() >= 1);
+    assert_eq!(v["steps_per_run"], 2000);
+    let m = v["contact_resolution"].as_f64().unwrap();
+    let mm = v["contact_resolution_mm"].as_f64().unwrap();
+    assert!((mm - 1e3 * m).abs() < 1e-9);
+}
+
+#[test]
+fn config_prints_the_default_which_parses_back() {
+    let out = pih(&["config"]);
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.starts_with('#') && text.lines().next().unwrap().contains("SI"));
+    let cfg = TestBedConfig::from_toml(&text).unwrap();
+    assert_eq!(cfg, TestBedConfig::default());
+}
+
+#[test]
+fn help_and_version_succeed() {
+    for args in [
+        &["--help"][..],
+        &["--version"],
+        &["simulate", "--help"],
+        &["bench", "-h"],
+    ] {
+        let out = pih(args);
+        assert_eq!(out.status.code(), Some(0), "{args:?}");
+        assert!(!out.stdout.is_empty());
+    }
+    let help = String::from_utf8(pih(&["simulate", "--help"]).stdout).unwrap();
+    assert!(help.contains("--misalignment-mm") && help.contains("mm"));
+}
