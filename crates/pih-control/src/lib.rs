@@ -12,7 +12,8 @@
 //!   increment; the force settles near f_sat.
 //!
 //! [`AnyController`] and [`ControllerKind`] select one at run time and from configuration
-//! files; [`WrenchCompensation`] and [`Tare`] prepare raw sensor readings for them.
+//! files; [`WrenchCompensation`] and [`Tare`] prepare raw sensor readings for them;
+//! [`ConvergenceDetector`] tells online when the contact force has settled (eq. (3)).
 //!
 //! Poses and wrenches are 6-vectors in the robot base frame W, SI units throughout
 //! (m, rad, N, N·m); see `CONVENTIONS.md` for the frames and the wrench sign.
@@ -20,6 +21,7 @@
 mod any;
 mod compensation;
 mod controller;
+mod convergence;
 mod error;
 mod linear;
 mod nonlinear;
@@ -28,6 +30,10 @@ mod stock;
 pub use any::{AnyController, ControllerKind};
 pub use compensation::{STANDARD_GRAVITY, Tare, ToolLoad, WrenchCompensation};
 pub use controller::{ControlInput, ControlOutput, Controller, StepStatus};
+pub use convergence::{
+    ConvergenceAnalysis, ConvergenceDetector, ConvergenceParams, WindowAccumulator, WindowStats,
+    WindowSummary, analyze, eta_from_noise, t_quantile_975,
+};
 pub use error::ControlError;
 pub use linear::{LinearAccommodation, LinearAccommodationParams};
 pub use nonlinear::{NonlinearAccommodation, NonlinearAccommodationParams, opposing_force};

@@ -217,7 +217,7 @@ impl Default for TrajectoryConfig {
             start_height: 0.003,
             speed: 0.002,
             duration: 30.0,
-            tare_time: 0.1,
+            tare_time: 0.5,
             insertion_depth: 0.005,
         }
     }
@@ -242,7 +242,7 @@ impl Default for ControllersConfig {
                 gain: [0.0, 0.0, 1.1e-6, 0.0, 0.0, 0.0],
             },
             nonlinear: NonlinearAccommodationParams {
-                gain: 1.5,
+                gain: 10.0,
                 f_sat: 5.0,
             },
         }

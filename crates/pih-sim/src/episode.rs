@@ -5,7 +5,8 @@
 
 use nalgebra::{Vector2, Vector6};
 use pih_control::{
-    AnyController, ControlInput, Controller, ControllerKind, StepStatus, Tare, WrenchCompensation,
+    AnyController, ControlInput, Controller, ControllerKind, StepStatus, Tare, WindowAccumulator,
+    WrenchCompensation,
 };
 
 use crate::config::TestBedConfig;
@@ -102,6 +103,8 @@ pub struct Episode {
     held: u64,
     inserted_at: Option<f64>,
     done: bool,
+    tare_noise: Vector6<f64>,
+    motion_start: f64,
 }
 
 impl Episode {
@@ -127,10 +130,15 @@ impl Episode {
         let mut tare = Tare::with_tool(cfg.sensor.tool)?;
         let tare_steps = (cfg.trajectory.tare_time / dt).round() as u64;
         let mut reading = bed.step(&start);
+        let mut noise = [WindowAccumulator::default(); 6];
         for _ in 0..tare_steps {
             tare.add(&reading, &bed.state().orientation.to_rotation_matrix());
+            for (acc, x) in noise.iter_mut().zip(reading.iter()) {
+                acc.push(*x);
+            }
             reading = bed.step(&start);
         }
+        let tare_noise = Vector6::from_fn(|i, _| 0.5 * noise[i].stats(0).two_sigma);
         let compensation = WrenchCompensation::from_tare(&tare).unwrap_or(WrenchCompensation {
             tool: cfg.sensor.tool,
             bias: Vector6::zeros(),
@@ -156,6 +164,8 @@ impl Episode {
             held: 0,
             inserted_at: None,
             done: false,
+            tare_noise,
+            motion_start: (tare_steps + 1) as f64 * dt,
         })
     }
 
@@ -236,6 +246,17 @@ impl Episode {
             steady_wrench: steady,
             held_steps: self.held,
         }
+    }
+
+    /// Standard deviation of each raw sensor axis during the tare (the robot's estimate of the
+    /// sensor's noise), N and N·m.
+    pub fn tare_noise(&self) -> &Vector6<f64> {
+        &self.tare_noise
+    }
+
+    /// Time at which the reference starts to move (the end of the tare), s.
+    pub fn motion_start(&self) -> f64 {
+        self.motion_start
     }
 
     /// The plant (ground truth, for tests and analysis).

@@ -17,6 +17,7 @@ pub mod error;
 pub mod fixture;
 pub mod peg;
 pub mod sensor;
+pub mod signature;
 pub mod stiffness;
 pub mod testbed;
 
@@ -24,4 +25,5 @@ pub use config::TestBedConfig;
 pub use episode::{Episode, Flow, Outcome, STEADY_WINDOW, Sample, Scenario, run_episode};
 pub use error::SimError;
 pub use fixture::{Fixture, HolePlate};
+pub use signature::{Signature, SignatureParams, record_signature};
 pub use testbed::TestBed;

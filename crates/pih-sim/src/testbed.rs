@@ -86,9 +86,7 @@ impl<F: Fixture> TestBed<F> {
             &Vector3::zeros(),
             bed.dt,
         );
-        let first = bed
-            .sensor
-            .ideal(&load.wrench, &bed.state, &Vector6::zeros());
+        let first = bed.sensor.read(&load.wrench, &bed.state, &Vector6::zeros());
         bed.sensor_link.fill(first);
         Ok(bed)
     }

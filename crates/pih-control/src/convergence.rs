@@ -1,0 +1,555 @@
+//! Online convergence detection of a force signal: the criterion of equation (3) of the paper
+//! on one stream, in O(1) memory and time per sample.
+//!
+//! The signal is cut into consecutive windows of a fixed number of samples. For each window the
+//! detector keeps the mean and twice the standard deviation; when both change by less than
+//! η_th from one window to the next, for two consecutive windows, the signal has converged. Over
+//! a single episode the paper's two across-episode statistics (the spread of the window means and
+//! of the window deviations) are zero, so this is exactly the offline criterion applied to one
+//! episode.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::ControlError;
+
+/// Mean and twice the (population) standard deviation of one window of samples, in the signal's
+/// unit.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct WindowStats {
+    /// Index of the window from the start of the stream (0-based).
+    pub index: usize,
+    /// Mean of the window's samples.
+    pub mean: f64,
+    /// Twice the standard deviation of the window's samples.
+    pub two_sigma: f64,
+}
+
+/// Accumulates one window with Welford's update, which stays accurate for signals with a large
+/// mean and small spread (a settled contact force).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct WindowAccumulator {
+    n: usize,
+    mean: f64,
+    m2: f64,
+}
+
+impl WindowAccumulator {
+    /// Adds one sample.
+    pub fn push(&mut self, x: f64) {
+        self.n += 1;
+        let d = x - self.mean;
+        self.mean += d / self.n as f64;
+        self.m2 += d * (x - self.mean);
+    }
+
+    /// Samples so far.
+    pub fn len(&self) -> usize {
+        self.n
+    }
+
+    /// Whether no sample was added.
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+
+    /// Mean and twice the population standard deviation of the samples so far.
+    pub fn stats(&self, index: usize) -> WindowStats {
+        let var = if self.n > 0 {
+            self.m2 / self.n as f64
+        } else {
+            0.0
+        };
+        WindowStats {
+            index,
+            mean: self.mean,
+            two_sigma: 2.0 * var.max(0.0).sqrt(),
+        }
+    }
+}
+
+/// Parameters of [`ConvergenceDetector`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ConvergenceParams {
+    /// Samples per window (the paper: 1 s of samples). ≥ 2.
+    pub window: usize,
+    /// η_th: largest change of each statistic between consecutive windows, in the signal's unit
+    /// (N for a force). > 0.
+    pub eta: f64,
+    /// Consecutive windows whose changes must all stay below η_th (the paper: 2). ≥ 1.
+    pub consecutive: usize,
+}
+
+impl Default for ConvergenceParams {
+    fn default() -> Self {
+        Self {
+            window: 286,
+            eta: 0.05,
+            consecutive: 2,
+        }
+    }
+}
+
+impl ConvergenceParams {
+    /// Checks window ≥ 2, η_th finite and > 0, consecutive ≥ 1.
+    pub fn validate(&self) -> Result<(), ControlError> {
+        if self.window < 2 {
+            return Err(ControlError::InvalidParameter {
+                field: "convergence.window",
+                value: self.window as f64,
+                allowed: "at least 2 samples",
+            });
+        }
+        if !(self.eta.is_finite() && self.eta > 0.0) {
+            return Err(ControlError::InvalidParameter {
+                field: "convergence.eta",
+                value: self.eta,
+                allowed: "a finite number > 0",
+            });
+        }
+        if self.consecutive == 0 {
+            return Err(ControlError::InvalidParameter {
+                field: "convergence.consecutive",
+                value: 0.0,
+                allowed: "at least 1 window",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// The streaming form of criterion (3) on one signal.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConvergenceDetector {
+    params: ConvergenceParams,
+    current: WindowAccumulator,
+    windows: usize,
+    previous: Option<WindowStats>,
+    calm: usize,
+    converged: Option<WindowStats>,
+}
+
+impl ConvergenceDetector {
+    /// A detector; fails if `params` does not validate.
+    pub fn new(params: ConvergenceParams) -> Result<Self, ControlError> {
+        params.validate()?;
+        Ok(Self {
+            params,
+            current: WindowAccumulator::default(),
+            windows: 0,
+            previous: None,
+            calm: 0,
+            converged: None,
+        })
+    }
+
+    /// The parameters it was built with.
+    pub fn params(&self) -> &ConvergenceParams {
+        &self.params
+    }
+
+    /// Starts over on a new stream.
+    pub fn reset(&mut self) {
+        self.current = WindowAccumulator::default();
+        self.windows = 0;
+        self.previous = None;
+        self.calm = 0;
+        self.converged = None;
+    }
+
+    /// Adds one sample. Returns the statistics of a window when this sample completes one. A
+    /// non-finite sample is ignored (it neither counts nor resets), so a sensor glitch cannot
+    /// fake or spoil convergence.
+    pub fn push(&mut self, x: f64) -> Option<WindowStats> {
+        if !x.is_finite() {
+            return None;
+        }
+        self.current.push(x);
+        if self.current.len() < self.params.window {
+            return None;
+        }
+        let stats = self.current.stats(self.windows);
+        self.windows += 1;
+        self.current = WindowAccumulator::default();
+        if let Some(prev) = self.previous {
+            let calm = (stats.mean - prev.mean).abs() < self.params.eta
+                && (stats.two_sigma - prev.two_sigma).abs() < self.params.eta;
+            self.calm = if calm { self.calm + 1 } else { 0 };
+            if self.calm >= self.params.consecutive && self.converged.is_none() {
+                self.converged = Some(stats);
+            }
+        }
+        self.previous = Some(stats);
+        Some(stats)
+    }
+
+    /// The window at whose end the criterion first held, if it has.
+    pub fn converged(&self) -> Option<WindowStats> {
+        self.converged
+    }
+
+    /// Windows completed so far.
+    pub fn windows(&self) -> usize {
+        self.windows
+    }
+}
+
+/// η_th from the sensor's noise: three standard errors of the change between two consecutive
+/// window means of white noise of standard deviation `noise_std` over `window` samples,
+/// 3 √2 σ / √n. A change smaller than that cannot be told from noise within one episode, so the
+/// same rule serves every controller, online and offline.
+pub fn eta_from_noise(noise_std: f64, window: usize) -> f64 {
+    3.0 * std::f64::consts::SQRT_2 * noise_std / (window.max(1) as f64).sqrt()
+}
+
+/// The statistics of one window over all episodes that cover it, in the signal's unit.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct WindowSummary {
+    /// Index of the window (0-based).
+    pub index: usize,
+    /// Start of the window from the start of the series, in samples.
+    pub start: usize,
+    /// Episodes that cover the whole window.
+    pub episodes: usize,
+    /// X¹: mean over episodes of the window means (the paper's F̄_z).
+    pub mean: f64,
+    /// Half-width of the 95 % confidence interval of `mean` (Student's t).
+    pub mean_ci95: f64,
+    /// X²: twice the standard deviation over episodes of the window means (2σ(F_z)).
+    pub two_sigma_of_means: f64,
+    /// X³: mean over episodes of twice the window's standard deviation (2E[σ(F_z)]).
+    pub mean_two_sigma: f64,
+    /// Half-width of the 95 % confidence interval of `mean_two_sigma`.
+    pub mean_two_sigma_ci95: f64,
+    /// X⁴: twice the standard deviation over episodes of twice the window's standard deviation
+    /// (2σ(2σ(F_z))).
+    pub two_sigma_of_two_sigma: f64,
+    /// ΔX¹..ΔX⁴ against the previous window (0 for the first).
+    pub deltas: [f64; 4],
+    /// Whether every |ΔXⁱ| < η_th.
+    pub calm: bool,
+}
+
+impl WindowSummary {
+    /// X¹..X⁴.
+    pub fn statistics(&self) -> [f64; 4] {
+        [
+            self.mean,
+            self.two_sigma_of_means,
+            self.mean_two_sigma,
+            self.two_sigma_of_two_sigma,
+        ]
+    }
+}
+
+/// The offline convergence analysis of a collection (criterion (3) over episodes).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ConvergenceAnalysis {
+    /// Per-window statistics, for the windows covered by at least one episode.
+    pub windows: Vec<WindowSummary>,
+    /// The window at whose end the criterion first held, if it did.
+    pub converged_window: Option<usize>,
+}
+
+/// Mean and sample standard deviation (n - 1; 0 for fewer than two values).
+fn mean_sd(xs: impl Iterator<Item = f64> + Clone) -> (f64, f64, usize) {
+    let (mut n, mut mean, mut m2) = (0usize, 0.0, 0.0);
+    for x in xs {
+        n += 1;
+        let d = x - mean;
+        mean += d / n as f64;
+        m2 += d * (x - mean);
+    }
+    let sd = if n > 1 {
+        (m2 / (n - 1) as f64).sqrt()
+    } else {
+        0.0
+    };
+    (mean, sd, n)
+}
+
+/// The 97.5 % quantile of Student's t with `dof` degrees of freedom (the 95 % two-sided
+/// interval's factor): tabulated up to 20 degrees, a Cornish-Fisher expansion beyond (error
+/// below 1e-5 there), tending to the normal quantile.
+pub fn t_quantile_975(dof: usize) -> f64 {
+    const TABLE: [f64; 20] = [
+        12.706_205, 4.302_653, 3.182_446, 2.776_445, 2.570_582, 2.446_912, 2.364_624, 2.306_004,
+        2.262_157, 2.228_139, 2.200_985, 2.178_813, 2.160_369, 2.144_787, 2.131_450, 2.119_905,
+        2.109_816, 2.100_922, 2.093_024, 2.085_963,
+    ];
+    match dof {
+        0 => f64::INFINITY,
+        1..=20 => TABLE[dof - 1],
+        _ => {
+            let z: f64 = 1.959_963_984_540_054;
+            let v = dof as f64;
+            let (z3, z5, z7) = (z.powi(3), z.powi(5), z.powi(7));
+            z + (z3 + z) / (4.0 * v)
+                + (5.0 * z5 + 16.0 * z3 + 3.0 * z) / (96.0 * v * v)
+                + (3.0 * z7 + 19.0 * z5 + 17.0 * z3 - 15.0 * z) / (384.0 * v * v * v)
+        }
+    }
+}
+
+/// Runs criterion (3) over `episodes` (each a series sampled at the same rate, starting at the
+/// same instant), in windows of `params.window` samples. A window counts the episodes that cover
+/// it entirely; the analysis stops at the first window no episode covers.
+pub fn analyze(
+    episodes: &[&[f64]],
+    params: &ConvergenceParams,
+) -> Result<ConvergenceAnalysis, ControlError> {
+    params.validate()?;
+    let w = params.window;
+    let longest = episodes.iter().map(|e| e.len()).max().unwrap_or(0);
+    let mut windows: Vec<WindowSummary> = Vec::with_capacity(longest / w);
+    let mut calm_run = 0;
+    let mut converged_window = None;
+    for index in 0..longest / w {
+        let start = index * w;
+        let stats: Vec<WindowStats> = episodes
+            .iter()
+            .filter(|e| e.len() >= start + w)
+            .map(|e| {
+                let mut acc = WindowAccumulator::default();
+                e[start..start + w].iter().for_each(|&x| acc.push(x));
+                acc.stats(index)
+            })
+            .collect();
+        let (mean, sd_means, n) = mean_sd(stats.iter().map(|s| s.mean));
+        let (mean_two_sigma, sd_two_sigma, _) = mean_sd(stats.iter().map(|s| s.two_sigma));
+        let t = if n > 1 { t_quantile_975(n - 1) } else { 0.0 };
+        let root_n = (n as f64).sqrt();
+        let mut summary = WindowSummary {
+            index,
+            start,
+            episodes: n,
+            mean,
+            mean_ci95: t * sd_means / root_n,
+            two_sigma_of_means: 2.0 * sd_means,
+            mean_two_sigma,
+            mean_two_sigma_ci95: t * sd_two_sigma / root_n,
+            two_sigma_of_two_sigma: 2.0 * sd_two_sigma,
+            deltas: [0.0; 4],
+            calm: false,
+        };
+        if let Some(prev) = windows.last() {
+            let (a, b) = (summary.statistics(), prev.statistics());
+            for i in 0..4 {
+                summary.deltas[i] = a[i] - b[i];
+            }
+            summary.calm = summary.deltas.iter().all(|d| d.abs() < params.eta);
+            calm_run = if summary.calm { calm_run + 1 } else { 0 };
+            if calm_run >= params.consecutive && converged_window.is_none() {
+                converged_window = Some(index);
+            }
+        }
+        windows.push(summary);
+    }
+    Ok(ConvergenceAnalysis {
+        windows,
+        converged_window,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn detector(window: usize, eta: f64) -> ConvergenceDetector {
+        ConvergenceDetector::new(ConvergenceParams {
+            window,
+            eta,
+            consecutive: 2,
+        })
+        .unwrap()
+    }
+
+    #[test]
+    fn window_statistics_match_a_direct_computation() {
+        let xs = [3.0, 5.0, 4.0, 8.0, 10.0, 6.0];
+        let mut acc = WindowAccumulator::default();
+        xs.iter().for_each(|&x| acc.push(x));
+        let mean = xs.iter().sum::<f64>() / 6.0;
+        let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / 6.0;
+        let s = acc.stats(0);
+        assert!((s.mean - 6.0).abs() < 1e-15 && (s.two_sigma - 2.0 * var.sqrt()).abs() < 1e-14);
+    }
+
+    #[test]
+    fn finds_the_window_where_a_settling_signal_settles() {
+        // A ramp that stops at sample 1000, windows of 100: windows 0..9 change by 10 each,
+        // window 10 onward are constant. Window 10's change from window 9 (which is still
+        // ramping) is large; 11 and 12 are the first two calm changes, and the criterion holds
+        // at the end of window 12, when an online detector can know it.
+        let mut d = detector(100, 0.5);
+        for k in 0..3000 {
+            d.push(if k < 1000 { 0.1 * k as f64 } else { 100.0 });
+        }
+        assert_eq!(d.converged().map(|w| w.index), Some(12));
+    }
+
+    #[test]
+    fn a_signal_that_keeps_rising_never_converges() {
+        let mut d = detector(100, 0.5);
+        for k in 0..10_000 {
+            d.push(0.01 * k as f64);
+        }
+        assert_eq!(d.converged(), None);
+        assert_eq!(d.windows(), 100);
+    }
+
+    #[test]
+    fn needs_the_configured_number_of_calm_windows_in_a_row() {
+        let mut d = detector(10, 0.5);
+        // Means: 0, 0 (calm 1), 5 (breaks), 5 (calm 1), 5 (calm 2): converged at window 4.
+        for (w, m) in [0.0, 0.0, 5.0, 5.0, 5.0].into_iter().enumerate() {
+            for _ in 0..10 {
+                d.push(m);
+            }
+            assert_eq!(d.converged().is_some(), w == 4);
+        }
+    }
+
+    #[test]
+    fn non_finite_samples_are_ignored() {
+        let mut a = detector(10, 0.5);
+        let mut b = detector(10, 0.5);
+        for k in 0..100 {
+            let x = (k % 7) as f64;
+            a.push(x);
+            b.push(x);
+            if k % 13 == 0 {
+                b.push(f64::NAN);
+            }
+        }
+        assert_eq!(a, b);
+    }
+
+    #[test]
+    fn validation_names_the_field() {
+        let bad = [
+            ConvergenceParams {
+                window: 1,
+                ..Default::default()
+            },
+            ConvergenceParams {
+                eta: 0.0,
+                ..Default::default()
+            },
+            ConvergenceParams {
+                eta: f64::NAN,
+                ..Default::default()
+            },
+            ConvergenceParams {
+                consecutive: 0,
+                ..Default::default()
+            },
+        ];
+        for (p, field) in bad.iter().zip([
+            "convergence.window",
+            "convergence.eta",
+            "convergence.eta",
+            "convergence.consecutive",
+        ]) {
+            match p.validate() {
+                Err(ControlError::InvalidParameter { field: f, .. }) => assert_eq!(f, field),
+                other => panic!("{other:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn t_quantiles_match_the_tables() {
+        for (dof, t) in [
+            (1, 12.7062),
+            (2, 4.3027),
+            (3, 3.1824),
+            (5, 2.5706),
+            (10, 2.2281),
+            (21, 2.0796),
+            (30, 2.0423),
+            (120, 1.9799),
+        ] {
+            assert!(
+                (t_quantile_975(dof) - t).abs() < 1e-4,
+                "{dof}: {}",
+                t_quantile_975(dof)
+            );
+        }
+    }
+
+    #[test]
+    fn offline_statistics_match_a_hand_computation() {
+        // Three episodes, windows of 2 samples; the third episode covers only the first window.
+        let a = [1.0, 3.0, 2.0, 2.0];
+        let b = [2.0, 2.0, 4.0, 6.0];
+        let c = [0.0, 6.0];
+        let params = ConvergenceParams {
+            window: 2,
+            eta: 10.0,
+            consecutive: 1,
+        };
+        let r = analyze(&[&a, &b, &c], &params).unwrap();
+        assert_eq!(r.windows.len(), 2);
+        let w0 = r.windows[0];
+        // Window means 2, 2, 3; window sigmas (population) 1, 0, 3.
+        assert_eq!(w0.episodes, 3);
+        assert!((w0.mean - 7.0 / 3.0).abs() < 1e-12);
+        let sd_m = ((1.0f64 / 9.0 + 1.0 / 9.0 + 4.0 / 9.0) / 2.0).sqrt();
+        assert!((w0.two_sigma_of_means - 2.0 * sd_m).abs() < 1e-12);
+        assert!((w0.mean_ci95 - t_quantile_975(2) * sd_m / 3f64.sqrt()).abs() < 1e-12);
+        // 2σ per episode: 2, 0, 6 → mean 8/3, sd.
+        assert!((w0.mean_two_sigma - 8.0 / 3.0).abs() < 1e-12);
+        let sd_s = (((2.0f64 - 8.0 / 3.0).powi(2)
+            + (8.0f64 / 3.0).powi(2)
+            + (6.0f64 - 8.0 / 3.0).powi(2))
+            / 2.0)
+            .sqrt();
+        assert!((w0.two_sigma_of_two_sigma - 2.0 * sd_s).abs() < 1e-12);
+        assert!((w0.mean_two_sigma_ci95 - t_quantile_975(2) * sd_s / 3f64.sqrt()).abs() < 1e-12);
+        // Window 1: two episodes, means 2 and 5, sigmas 0 and 1.
+        let w1 = r.windows[1];
+        assert_eq!(w1.episodes, 2);
+        assert!((w1.mean - 3.5).abs() < 1e-12);
+        assert!((w1.deltas[0] - (3.5 - 7.0 / 3.0)).abs() < 1e-12);
+        assert!((w1.two_sigma_of_means - 2.0 * 4.5f64.sqrt()).abs() < 1e-12);
+        assert_eq!(r.converged_window, Some(1));
+    }
+
+    #[test]
+    fn offline_and_online_agree_on_one_episode() {
+        // A settling exponential with noise from a fixed sequence.
+        let mut x = 0.3f64;
+        let series: Vec<f64> = (0..20_000)
+            .map(|k| {
+                x = (x * 3.7 * (1.0 - x)).clamp(0.01, 0.99);
+                10.0 * (1.0 - (-(k as f64) / 1500.0).exp()) + 0.1 * (x - 0.5)
+            })
+            .collect();
+        for eta in [0.01, 0.03, 0.1, 0.5] {
+            let params = ConvergenceParams {
+                window: 250,
+                eta,
+                consecutive: 2,
+            };
+            let mut online = ConvergenceDetector::new(params).unwrap();
+            series.iter().for_each(|&v| {
+                online.push(v);
+            });
+            let offline = analyze(&[&series], &params).unwrap();
+            assert_eq!(
+                online.converged().map(|w| w.index),
+                offline.converged_window,
+                "eta {eta}"
+            );
+            assert!(offline.converged_window.is_some());
+        }
+    }
+
+    #[test]
+    fn eta_rule_is_three_standard_errors() {
+        assert!(
+            (eta_from_noise(0.08, 286) - 3.0 * 2f64.sqrt() * 0.08 / 286f64.sqrt()).abs() < 1e-15
+        );
+    }
+}
