@@ -174,11 +174,6 @@ impl ContactModel {
         &self.surface
     }
 
-    /// The fixture's edge samples.
-    pub fn edges(&self) -> &[EdgeSample] {
-        &self.edges
-    }
-
     /// Evaluates the contact for the body at position `p` (of O, W) and orientation `rot` (P to W)
     /// moving with velocity `v` and angular velocity `w` (W), for an implicit step of length `h`.
     ///

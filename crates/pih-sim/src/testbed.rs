@@ -1,7 +1,7 @@
 //! The plant: body, stiffness controller, fixture, contact, sensor and the link's delays, stepped
 //! one control period at a time.
 
-use nalgebra::{Matrix6, Point3, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{Matrix6, UnitQuaternion, Vector3, Vector6};
 
 use crate::body::{BodyState, RigidBody};
 use crate::config::TestBedConfig;
@@ -40,7 +40,6 @@ pub struct TestBed<F: Fixture> {
     accel: Vector6<f64>,
     active_samples: usize,
     time: f64,
-    steps: u64,
 }
 
 impl<F: Fixture> TestBed<F> {
@@ -73,7 +72,6 @@ impl<F: Fixture> TestBed<F> {
             accel: Vector6::zeros(),
             active_samples: 0,
             time: 0.0,
-            steps: 0,
         };
         // Fill the sensor link with what the sensor reads at rest, before anything has moved.
         let rot = bed.state.orientation.to_rotation_matrix();
@@ -126,7 +124,6 @@ impl<F: Fixture> TestBed<F> {
             self.accel = self.substep(&load, &command_twist, h);
         }
         self.time += self.dt;
-        self.steps += 1;
         self.sensor_link.push(reading)
     }
 
@@ -212,24 +209,8 @@ impl<F: Fixture> TestBed<F> {
             + load.elastic_energy
     }
 
-    /// The fixture.
-    pub fn fixture(&self) -> &F {
-        &self.fixture
-    }
-
     /// Seconds since the start.
     pub fn time(&self) -> f64 {
         self.time
-    }
-
-    /// Signed distance from the tip's centre to the fixture, m (ground truth).
-    pub fn tip_clearance(&self) -> f64 {
-        self.fixture
-            .signed_distance(&Point3::from(self.state.position))
-    }
-
-    /// Axis of the peg in W.
-    pub fn axis(&self) -> Vector3<f64> {
-        self.state.orientation * Vector3::z()
     }
 }
