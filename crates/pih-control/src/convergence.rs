@@ -78,6 +78,10 @@ pub struct ConvergenceParams {
     pub eta: f64,
     /// Consecutive windows whose changes must all stay below η_th (the paper: 2). ≥ 1.
     pub consecutive: usize,
+    /// Smallest window mean that can count as settled, in the signal's unit: a force that is
+    /// calm because nothing touches (free space, or a peg sliding into the hole) has not
+    /// converged in contact. 0 (the default) accepts any.
+    pub min_mean: f64,
 }
 
 impl Default for ConvergenceParams {
@@ -86,6 +90,7 @@ impl Default for ConvergenceParams {
             window: 286,
             eta: 0.05,
             consecutive: 2,
+            min_mean: 0.0,
         }
     }
 }
@@ -105,6 +110,13 @@ impl ConvergenceParams {
                 field: "convergence.eta",
                 value: self.eta,
                 allowed: "a finite number > 0",
+            });
+        }
+        if !self.min_mean.is_finite() {
+            return Err(ControlError::InvalidParameter {
+                field: "convergence.min_mean",
+                value: self.min_mean,
+                allowed: "a finite number",
             });
         }
         if self.consecutive == 0 {
@@ -172,7 +184,8 @@ impl ConvergenceDetector {
         self.windows += 1;
         self.current = WindowAccumulator::default();
         if let Some(prev) = self.previous {
-            let calm = (stats.mean - prev.mean).abs() < self.params.eta
+            let calm = stats.mean >= self.params.min_mean
+                && (stats.mean - prev.mean).abs() < self.params.eta
                 && (stats.two_sigma - prev.two_sigma).abs() < self.params.eta;
             self.calm = if calm { self.calm + 1 } else { 0 };
             if self.calm >= self.params.consecutive && self.converged.is_none() {
@@ -337,7 +350,8 @@ pub fn analyze(
             for i in 0..4 {
                 summary.deltas[i] = a[i] - b[i];
             }
-            summary.calm = summary.deltas.iter().all(|d| d.abs() < params.eta);
+            summary.calm = summary.mean >= params.min_mean
+                && summary.deltas.iter().all(|d| d.abs() < params.eta);
             calm_run = if summary.calm { calm_run + 1 } else { 0 };
             if calm_run >= params.consecutive && converged_window.is_none() {
                 converged_window = Some(index);
@@ -360,6 +374,7 @@ mod tests {
             window,
             eta,
             consecutive: 2,
+            min_mean: 0.0,
         })
         .unwrap()
     }
@@ -488,6 +503,7 @@ mod tests {
             window: 2,
             eta: 10.0,
             consecutive: 1,
+            min_mean: 0.0,
         };
         let r = analyze(&[&a, &b, &c], &params).unwrap();
         assert_eq!(r.windows.len(), 2);
@@ -531,6 +547,7 @@ mod tests {
                 window: 250,
                 eta,
                 consecutive: 2,
+                min_mean: 0.0,
             };
             let mut online = ConvergenceDetector::new(params).unwrap();
             series.iter().for_each(|&v| {
@@ -550,6 +567,28 @@ mod tests {
     fn eta_rule_is_three_standard_errors() {
         assert!(
             (eta_from_noise(0.08, 286) - 3.0 * 2f64.sqrt() * 0.08 / 286f64.sqrt()).abs() < 1e-15
+        );
+    }
+
+    #[test]
+    fn a_calm_signal_below_the_contact_level_has_not_converged() {
+        let params = ConvergenceParams {
+            window: 10,
+            eta: 0.5,
+            consecutive: 2,
+            min_mean: 1.0,
+        };
+        let mut d = ConvergenceDetector::new(params).unwrap();
+        // Free space (0) for five windows, then contact at 5 for five.
+        for k in 0..100 {
+            d.push(if k < 50 { 0.0 } else { 5.0 });
+        }
+        // Windows 5 (change 5) is not calm; 6 and 7 are: converged at 7.
+        assert_eq!(d.converged().map(|w| w.index), Some(7));
+        let series: Vec<f64> = (0..100).map(|k| if k < 50 { 0.0 } else { 5.0 }).collect();
+        assert_eq!(
+            analyze(&[&series], &params).unwrap().converged_window,
+            Some(7)
         );
     }
 }

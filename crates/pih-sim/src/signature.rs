@@ -26,6 +26,9 @@ pub struct SignatureParams {
     /// End the attempt as soon as the force has converged (the paper's use of the criterion);
     /// otherwise run it to its full duration (for the convergence analysis).
     pub stop_at_convergence: bool,
+    /// Mean f_z a window needs for the force to count as settled in contact, N: the criterion
+    /// alone would also accept the noise of free space, or of a peg sliding into the hole.
+    pub contact_force: f64,
 }
 
 impl Default for SignatureParams {
@@ -35,6 +38,7 @@ impl Default for SignatureParams {
             consecutive: 2,
             eta: None,
             stop_at_convergence: true,
+            contact_force: 1.0,
         }
     }
 }
@@ -54,6 +58,13 @@ impl SignatureParams {
                 "signature.consecutive",
                 self.consecutive,
                 "an integer in 1..=100",
+            ));
+        }
+        if !(self.contact_force.is_finite() && self.contact_force >= 0.0) {
+            return Err(SimError::invalid(
+                "signature.contact_force",
+                self.contact_force,
+                "a finite number >= 0 (N)",
             ));
         }
         if let Some(eta) = self.eta
@@ -80,7 +91,8 @@ pub struct Signature {
     /// Mean compensated wrench (sensor frame S, N and N·m) over the window in which the force
     /// converged, or over the last complete window if it did not.
     pub wrench: Vector6<f64>,
-    /// Time from the start of the attempt to the end of the window in which the criterion held, s.
+    /// Time from the start of the attempt to the end of the window in which the criterion held
+    /// in contact, s.
     pub converged_at: Option<f64>,
     /// η_th used, N.
     pub eta: f64,
@@ -116,6 +128,7 @@ pub fn record_signature(
         window,
         eta,
         consecutive: params.consecutive,
+        min_mean: params.contact_force,
     })
     .map_err(control)?;
     let mut sum = Vector6::zeros();
@@ -131,7 +144,7 @@ pub fn record_signature(
             (sum, in_window) = (Vector6::zeros(), 0);
             last_window = Some(mean);
             if converged.is_none() && detector.converged().is_some_and(|c| c.index == w.index) {
-                converged = Some((mean, s.t));
+                converged = Some((mean, s.t + cfg.timing.dt));
                 if params.stop_at_convergence {
                     ep.stop();
                 }

@@ -29,6 +29,14 @@ pub enum Command {
     Bench(BenchArgs),
     /// Print the default configuration as TOML (SI units), to start a configuration file from.
     Config,
+    /// Run a collection of insertion attempts with random misalignments (paper V-A) and record
+    /// each one's force signature and sensor trace; resumable, shardable, parallel.
+    Collect(CollectArgs),
+    /// Join the folders of `pih collect --shard I/N` runs into one collection.
+    Merge(MergeArgs),
+    /// The convergence analysis of a collection (paper V-B, criterion (3)): window statistics
+    /// of F_z over episodes, convergence.json and figures 5-8.
+    Convergence(ConvergenceArgs),
 }
 
 /// A controller, by the name used on the command line and in configuration files.
@@ -50,6 +58,26 @@ impl ControllerName {
     pub fn as_str(self) -> &'static str {
         match self {
             Self::Stock => "stock",
+            Self::Linear => "linear",
+            Self::Nonlinear => "nonlinear",
+        }
+    }
+}
+
+/// A controller a collection can run: only the accommodation controllers settle the force, which
+/// the signature needs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum CollectController {
+    /// Linear accommodation, eq. (1).
+    Linear,
+    /// Nonlinear accommodation, eq. (2).
+    Nonlinear,
+}
+
+impl CollectController {
+    /// The name as configuration files and the collection's files spell it.
+    pub fn as_str(self) -> &'static str {
+        match self {
             Self::Linear => "linear",
             Self::Nonlinear => "nonlinear",
         }
@@ -105,4 +133,95 @@ pub struct BenchArgs {
     #[arg(long, value_name = "N", default_value_t = 200_000,
           value_parser = clap::value_parser!(u64).range(1..=1_000_000_000))]
     pub steps: u64,
+}
+
+/// Arguments of `pih collect`.
+#[derive(Debug, Args)]
+pub struct CollectArgs {
+    /// Accommodation controller active during the attempts.
+    #[arg(long, value_enum, value_name = "NAME")]
+    pub controller: CollectController,
+
+    /// Episodes of the whole collection (all shards together), 1 to 1000000.
+    #[arg(long, value_name = "N",
+          value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
+    pub episodes: u64,
+
+    /// Seed of the collection: episode i draws its misalignment and sensor noise from its own
+    /// stream of it, so results do not depend on threads or shards.
+    #[arg(long, value_name = "S", default_value_t = 1)]
+    pub seed: u64,
+
+    /// Test-bed configuration (TOML, SI units; missing fields take their defaults, see
+    /// `pih config`).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+
+    /// Half-widths of the misalignment ranges, mm: ex uniform in [-X, X], ey in [-Y, Y]; each
+    /// in (0, 20].
+    #[arg(long, value_name = "X,Y", default_value = "3,3")]
+    pub range_mm: String,
+
+    /// Run every attempt to the configured duration (what `pih convergence` needs) instead of
+    /// stopping it when the force has converged (the paper's use of the criterion).
+    #[arg(long)]
+    pub full: bool,
+
+    /// Run only the I-th (0-based) of N contiguous slices of the episodes; `pih merge` joins the
+    /// slices' folders.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
+
+    /// Worker threads (default: rayon's, the number of CPUs or RAYON_NUM_THREADS). The files
+    /// written do not depend on it.
+    #[arg(long, value_name = "T",
+          value_parser = clap::value_parser!(u64).range(1..=1024))]
+    pub threads: Option<u64>,
+
+    /// Output folder: run.json, episodes/NNNNNN.trace, signatures.csv, meta.json. A folder of
+    /// the same run is continued (finished episodes are kept); one of another run is refused.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+}
+
+/// Arguments of `pih merge`.
+#[derive(Debug, Args)]
+pub struct MergeArgs {
+    /// Output folder of the joined collection.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+
+    /// Folders of finished `pih collect --shard` runs of one collection, together holding every
+    /// episode exactly once.
+    #[arg(value_name = "SHARD_DIR", required = true)]
+    pub shards: Vec<PathBuf>,
+}
+
+/// Arguments of `pih convergence`.
+#[derive(Debug, Args)]
+pub struct ConvergenceArgs {
+    /// Folder of a finished collection (best collected with --full: otherwise each episode
+    /// covers only the time until it stopped).
+    #[arg(long, value_name = "DIR")]
+    pub data: PathBuf,
+
+    /// Output folder: convergence.json, mean_fz.png/.svg, std_fz.png/.svg.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+
+    /// Length of a window, s; rounded to whole control periods (at least two).
+    #[arg(
+        long,
+        value_name = "W",
+        default_value_t = 1.0,
+        allow_hyphen_values = true
+    )]
+    pub window_s: f64,
+
+    /// η_th, N: largest change of each of the four statistics between windows. Default: three
+    /// standard errors of the change of a window mean of the sensor's noise,
+    /// 3·√2·σ/√n, with σ the median over episodes of the f_z noise measured in the tare and n
+    /// the samples per window (the same rule for every controller).
+    #[arg(long, value_name = "N", allow_hyphen_values = true)]
+    pub eta: Option<f64>,
 }

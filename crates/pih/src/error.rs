@@ -69,21 +69,57 @@ pub enum CliError {
     /// Standard output is closed or full.
     #[error("cannot write to standard output: {0}")]
     Stdout(io::Error),
+    /// An input file or folder (a collection's trace, meta.json, run.json, a shard) that is
+    /// missing, unreadable, corrupt, or does not fit the command.
+    #[error("\"{}\": {}", path.display(), one_line(message))]
+    Input {
+        /// The file or folder.
+        path: PathBuf,
+        /// What is wrong with it, and what would be accepted.
+        message: String,
+    },
+    /// An episode of a collection failed to run.
+    #[error("episode {index}: simulation: {}", one_line(&source.to_string()))]
+    Episode {
+        /// Its index in the collection.
+        index: u64,
+        /// Why.
+        source: SimError,
+    },
+    /// The worker threads cannot be started.
+    #[error("cannot start {threads} worker threads: {}", one_line(message))]
+    Threads {
+        /// How many were asked for (0: rayon's default).
+        threads: usize,
+        /// The thread pool's message.
+        message: String,
+    },
 }
 
 impl CliError {
+    /// An [`CliError::Input`] error about `path`.
+    pub fn input(path: &std::path::Path, message: impl Into<String>) -> Self {
+        Self::Input {
+            path: path.to_path_buf(),
+            message: message.into(),
+        }
+    }
+
     /// The process exit code for this error.
     pub fn exit_code(&self) -> i32 {
         match self {
             Self::Usage { .. }
             | Self::Parse(_)
             | Self::ConfigRead { .. }
-            | Self::ConfigInvalid { .. } => 2,
+            | Self::ConfigInvalid { .. }
+            | Self::Input { .. } => 2,
             Self::Sim(_)
             | Self::CreateDir { .. }
             | Self::Write { .. }
             | Self::Plot { .. }
-            | Self::Stdout(_) => 1,
+            | Self::Stdout(_)
+            | Self::Episode { .. }
+            | Self::Threads { .. } => 1,
         }
     }
 }

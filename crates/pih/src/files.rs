@@ -73,6 +73,19 @@ pub fn write_atomic(
     })
 }
 
+/// Writes a trace file's bytes atomically, without waiting for the disk: a killed process loses
+/// nothing the kernel has, and what a power cut could leave half-written on disk fails the
+/// trace's checksum, so a resumed run simply runs that episode again. Skipping the fsync saves a
+/// tenth of a collection's wall time.
+pub fn write_trace(path: &Path, bytes: &[u8]) -> Result<(), CliError> {
+    replace_with(path, |tmp| {
+        fs::write(tmp, bytes).map_err(|source| CliError::Write {
+            path: path.to_path_buf(),
+            source,
+        })
+    })
+}
+
 /// Writes `value` as pretty JSON with a final newline.
 pub fn write_json(path: &Path, value: &impl Serialize) -> Result<(), CliError> {
     write_atomic(path, |out| {

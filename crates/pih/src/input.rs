@@ -1,4 +1,5 @@
-//! Checks of user input that clap does not do: the misalignment pair and the configuration file.
+//! Checks of user input that clap does not do: the misalignment pair, the misalignment range of a
+//! collection, a shard, and the configuration file.
 
 use std::path::Path;
 
@@ -30,25 +31,80 @@ impl MisalignmentMm {
             value: text.to_string(),
             allowed: MISALIGNMENT_ALLOWED,
         };
-        let mut parts = text.split(',');
-        let (Some(x), Some(y), None) = (parts.next(), parts.next(), parts.next()) else {
-            return Err(bad());
-        };
-        let component = |s: &str| {
-            s.trim()
-                .parse::<f64>()
-                .ok()
-                .filter(|v| v.is_finite() && v.abs() <= MAX_MISALIGNMENT_MM)
-        };
-        match (component(x), component(y)) {
-            (Some(x), Some(y)) => Ok(Self { x, y }),
-            _ => Err(bad()),
+        match number_pair(text, |v| v.abs() <= MAX_MISALIGNMENT_MM) {
+            Some([x, y]) => Ok(Self { x, y }),
+            None => Err(bad()),
         }
     }
 
     /// The same in metres, as the simulation takes it.
     pub fn metres(self) -> (f64, f64) {
         (self.x * 1e-3, self.y * 1e-3)
+    }
+}
+
+/// `X,Y`: two finite numbers separated by a comma, each accepted by `ok`.
+fn number_pair(text: &str, ok: impl Fn(f64) -> bool) -> Option<[f64; 2]> {
+    let mut parts = text.split(',');
+    let (Some(x), Some(y), None) = (parts.next(), parts.next(), parts.next()) else {
+        return None;
+    };
+    let component = |s: &str| {
+        s.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|&v| v.is_finite() && ok(v))
+    };
+    Some([component(x)?, component(y)?])
+}
+
+/// Largest half-width of a collection's misalignment range, mm: beyond it the peg misses the
+/// hole's neighbourhood and the signature says nothing about the hole.
+pub const MAX_RANGE_MM: f64 = 20.0;
+
+/// Parses `--range-mm X,Y`: the half-widths of the uniform misalignment ranges on x and y, mm,
+/// each in (0, [`MAX_RANGE_MM`]].
+pub fn range_mm(text: &str) -> Result<[f64; 2], CliError> {
+    number_pair(text, |v| v > 0.0 && v <= MAX_RANGE_MM).ok_or_else(|| CliError::Usage {
+        flag: "--range-mm",
+        value: text.to_string(),
+        allowed: "two numbers in mm separated by a comma, each in (0, 20], e.g. 3,3",
+    })
+}
+
+/// One slice of a collection: `--shard I/N`, the I-th (0-based) of N.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Shard {
+    /// I.
+    pub index: u64,
+    /// N.
+    pub count: u64,
+}
+
+impl Shard {
+    /// Parses `I/N` with 0 ≤ I < N ≤ `episodes`.
+    pub fn parse(text: &str, episodes: u64) -> Result<Self, CliError> {
+        let bad = || CliError::Usage {
+            flag: "--shard",
+            value: text.to_string(),
+            allowed: "I/N with 0 <= I < N <= --episodes (I counts from 0), e.g. 0/4",
+        };
+        let (i, n) = text.split_once('/').ok_or_else(bad)?;
+        let (Ok(index), Ok(count)) = (i.trim().parse::<u64>(), n.trim().parse::<u64>()) else {
+            return Err(bad());
+        };
+        if index >= count || count > episodes {
+            return Err(bad());
+        }
+        Ok(Self { index, count })
+    }
+
+    /// The episodes of this slice of `episodes`: contiguous, and together the N slices hold each
+    /// episode exactly once.
+    pub fn slice(&self, episodes: u64) -> std::ops::Range<u64> {
+        // u128: episodes × count cannot overflow.
+        let at = |k: u64| (u128::from(k) * u128::from(episodes) / u128::from(self.count)) as u64;
+        at(self.index)..at(self.index + 1)
     }
 }
 
@@ -90,6 +146,37 @@ mod tests {
             let msg = e.to_string();
             assert!(msg.starts_with("--misalignment-mm = \""), "{msg}");
             assert!(msg.contains("±50"), "{msg}");
+        }
+    }
+
+    #[test]
+    fn ranges_are_positive_and_at_most_20_mm() {
+        assert_eq!(range_mm("3,3").unwrap(), [3.0, 3.0]);
+        assert_eq!(range_mm("20,0.5").unwrap(), [20.0, 0.5]);
+        for bad in ["0,3", "-1,3", "3", "21,3", "3,nan", "3,3,3"] {
+            let msg = range_mm(bad).unwrap_err().to_string();
+            assert!(msg.starts_with("--range-mm = \""), "{msg}");
+        }
+    }
+
+    #[test]
+    fn shards_partition_the_episodes() {
+        assert_eq!(
+            Shard::parse("1/4", 10).unwrap(),
+            Shard { index: 1, count: 4 }
+        );
+        for bad in ["4/4", "0/0", "0/11", "a/2", "1", "-1/2", "1/2/3"] {
+            assert!(Shard::parse(bad, 10).is_err(), "{bad}");
+        }
+        for (episodes, count) in [(10, 3), (7, 7), (1200, 16), (5, 1)] {
+            let mut next = 0;
+            for index in 0..count {
+                let s = Shard { index, count }.slice(episodes);
+                assert_eq!(s.start, next);
+                assert!(!s.is_empty());
+                next = s.end;
+            }
+            assert_eq!(next, episodes);
         }
     }
 }

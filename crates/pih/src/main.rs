@@ -3,15 +3,22 @@
 
 mod bench;
 mod cli;
+mod collect;
 mod config;
+mod convergence;
+mod convergence_plot;
+mod dataset;
 mod envelope;
 mod error;
 mod files;
 mod input;
+mod merge;
 mod plot;
+mod progress;
 mod simulate;
 mod summary;
 mod trace;
+mod trace_file;
 
 use std::io::{self, Write};
 use std::process::ExitCode;
@@ -41,6 +48,9 @@ fn main() -> ExitCode {
         Command::Simulate(args) => simulate::run(args),
         Command::Bench(args) => bench::run(args),
         Command::Config => Ok(config::run()),
+        Command::Collect(args) => collect::run(args),
+        Command::Merge(args) => merge::run(args),
+        Command::Convergence(args) => convergence::run(args),
     };
     match result.and_then(|text| print(&text)) {
         Ok(()) => ExitCode::SUCCESS,

@@ -13,7 +13,8 @@ use crate::error::CliError;
 use crate::files;
 
 const SIZE: (u32, u32) = (1200, 900);
-const FONT: &str = "sans-serif";
+/// The family the embedded DejaVu Sans is registered as.
+pub const FONT: &str = "sans-serif";
 
 /// One curve.
 struct Series {
@@ -34,7 +35,7 @@ const AXIS_COLORS: [RGBColor; 3] = [
 ];
 
 /// Colour of each controller in comparisons; stock in red because its force is the dangerous one.
-fn controller_color(name: &str) -> RGBColor {
+pub fn controller_color(name: &str) -> RGBColor {
     match name {
         "stock" => RGBColor(0xd6, 0x27, 0x28),
         "linear" => AXIS_COLORS[0],
@@ -99,7 +100,43 @@ struct Panel<'a> {
     series: &'a [Series],
 }
 
+/// A figure that can draw itself on any plotters backend: once as PNG, once as SVG.
+pub trait Figure {
+    /// Pixel size of the figure.
+    fn size(&self) -> (u32, u32) {
+        SIZE
+    }
+
+    /// Draws the figure on `root`, lines `line_width` pixels wide.
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        line_width: u32,
+    ) -> DrawResult<DB>;
+}
+
+/// The panels of [`force_panels`] and [`fz_compare`] under one title.
+struct PanelFigure<'a> {
+    title: &'a str,
+    panels: &'a [Panel<'a>],
+}
+
+impl Figure for PanelFigure<'_> {
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        line_width: u32,
+    ) -> DrawResult<DB> {
+        draw(root, self.title, self.panels, line_width)
+    }
+}
+
 fn save(title: &str, panels: &[Panel], png: &Path, svg: &Path) -> Result<(), CliError> {
+    save_figure(&PanelFigure { title, panels }, png, svg)
+}
+
+/// Draws `figure` into `png` and `svg`, each written atomically.
+pub fn save_figure(figure: &impl Figure, png: &Path, svg: &Path) -> Result<(), CliError> {
     ensure_font().map_err(|message| CliError::Plot {
         path: png.to_path_buf(),
         message,
@@ -110,17 +147,19 @@ fn save(title: &str, panels: &[Panel], png: &Path, svg: &Path) -> Result<(), Cli
     };
     // The PNG encoder picks the format from the extension, which the temporary name keeps.
     files::replace_with(png, |tmp| {
-        let root = BitMapBackend::new(tmp, SIZE).into_drawing_area();
+        let root = BitMapBackend::new(tmp, figure.size()).into_drawing_area();
         // One pixel: plotters' raster lines wider than that grow spikes on near-vertical segments,
         // which a chattering force is made of.
-        draw(&root, title, panels, 1)
+        figure
+            .draw(&root, 1)
             .and_then(|()| root.present())
             .map_err(|e| plot_err(png, e.to_string()))
     })?;
     let mut text = String::new();
     {
-        let root = SVGBackend::with_string(&mut text, SIZE).into_drawing_area();
-        draw(&root, title, panels, 2)
+        let root = SVGBackend::with_string(&mut text, figure.size()).into_drawing_area();
+        figure
+            .draw(&root, 2)
             .and_then(|()| root.present())
             .map_err(|e| plot_err(svg, e.to_string()))?;
     }
@@ -139,7 +178,8 @@ fn ensure_font() -> Result<(), String> {
         .clone()
 }
 
-type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
+/// What drawing on a backend `DB` returns.
+pub type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
 
 fn draw<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
@@ -217,7 +257,7 @@ fn value_range(series: &[Series]) -> Range<f64> {
 
 /// Smallest range holding every finite value, widened by `pad` of its length; a unit range
 /// around the value when there is only one (plotters cannot draw an empty range).
-fn span(values: impl Iterator<Item = f64>, pad: f64) -> Range<f64> {
+pub fn span(values: impl Iterator<Item = f64>, pad: f64) -> Range<f64> {
     let (lo, hi) = values
         .filter(|v| v.is_finite())
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {

@@ -1,0 +1,297 @@
+//! `pih convergence`: the numerical convergence analysis of the paper (section V-B) on a
+//! collection. F_z of every episode, aligned on its first row (all attempts start moving at the
+//! same time), is cut into windows; per window the mean and twice the standard deviation are taken
+//! in each episode, and across episodes the four statistics of criterion (3) with their changes
+//! from the previous window. The first window where all four changes stay below η_th for two
+//! consecutive windows is where the controller converged.
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+use pih_control::{ConvergenceParams, analyze, eta_from_noise};
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::cli::ConvergenceArgs;
+use crate::convergence_plot::{self, Zoom};
+use crate::dataset::{self, median};
+use crate::error::CliError;
+use crate::files;
+use crate::trace_file::COLUMNS;
+
+/// Layout version of `convergence.json`.
+pub const SCHEMA_VERSION: u32 = 1;
+/// Consecutive calm windows of the criterion (the paper: 2).
+pub const CONSECUTIVE: usize = 2;
+/// Length of the zoomed panel of the figures, s (the paper's captions).
+pub const ZOOM_S: f64 = 15.0;
+
+/// `convergence.json`.
+#[derive(Debug, Serialize)]
+pub struct Report {
+    /// Layout version, [`SCHEMA_VERSION`].
+    pub schema_version: u32,
+    /// Version of the program that wrote it.
+    pub program_version: &'static str,
+    /// `linear` or `nonlinear`.
+    pub controller: String,
+    /// Episodes analysed.
+    pub episodes: usize,
+    /// Whether the collection ran every attempt to its duration (else each episode covers only
+    /// the time until it stopped at convergence).
+    pub collection_full: bool,
+    /// Time of every episode's first row, s from the attempt's start.
+    pub t0_s: f64,
+    /// Control period, s.
+    pub dt_s: f64,
+    /// Window length, s: `window_samples` control periods.
+    pub window_s: f64,
+    /// Samples per window: round(--window-s / dt).
+    pub window_samples: usize,
+    /// Consecutive calm windows required.
+    pub consecutive: usize,
+    /// η_th, N.
+    pub eta_th: f64,
+    /// How η_th was chosen.
+    pub eta_rule: String,
+    /// Median over episodes of the f_z noise measured in the tare, N.
+    pub noise_std_median_n: f64,
+    /// End of the window at which the criterion held, s from the attempt's start; null if never.
+    pub converged_s: Option<f64>,
+    /// Index of that window.
+    pub converged_window: Option<usize>,
+    /// Per-window statistics, in order.
+    pub windows: Vec<Window>,
+}
+
+/// One window's statistics across episodes, N.
+#[derive(Debug, Serialize)]
+pub struct Window {
+    /// Start, s from the attempt's start.
+    pub t_start_s: f64,
+    /// End, s.
+    pub t_end_s: f64,
+    /// Episodes that cover the whole window.
+    pub episodes: usize,
+    /// X¹: mean over episodes of the window mean of F_z.
+    pub mean_fz_n: f64,
+    /// Half-width of its 95 % confidence interval.
+    pub mean_fz_ci95_n: f64,
+    /// X²: twice the standard deviation over episodes of the window means.
+    pub two_sigma_of_means_n: f64,
+    /// X³: mean over episodes of twice the window's standard deviation of F_z.
+    pub mean_two_sigma_fz_n: f64,
+    /// Half-width of its 95 % confidence interval.
+    pub mean_two_sigma_fz_ci95_n: f64,
+    /// X⁴: twice the standard deviation over episodes of twice the window's standard deviation.
+    pub two_sigma_of_two_sigma_n: f64,
+    /// ΔX¹..ΔX⁴ from the previous window (0 for the first).
+    pub deltas_n: [f64; 4],
+    /// Whether every |ΔXⁱ| < η_th.
+    pub calm: bool,
+}
+
+/// One episode's part of the analysis.
+struct Series {
+    fz: Vec<f64>,
+    t0: f64,
+    noise: f64,
+}
+
+/// Runs the command; returns the text for standard output.
+pub fn run(args: &ConvergenceArgs) -> Result<String, CliError> {
+    if !(args.window_s.is_finite() && args.window_s > 0.0 && args.window_s <= 60.0) {
+        return Err(window_error(args.window_s));
+    }
+    if let Some(eta) = args.eta
+        && !(eta.is_finite() && eta > 0.0)
+    {
+        return Err(CliError::Usage {
+            flag: "--eta",
+            value: eta.to_string(),
+            allowed: "a finite number > 0 (N)",
+        });
+    }
+    let meta = dataset::read_meta(&args.data)?;
+    let identity = meta.identity();
+    let dt = identity.config.timing.dt;
+    let window = (args.window_s / dt).round();
+    if window < 2.0 {
+        return Err(window_error(args.window_s));
+    }
+    let window = window as usize;
+    let fz = COLUMNS.iter().position(|c| *c == "fz_n").unwrap_or(2);
+    let slice: Vec<u64> = identity.slice().collect();
+    let series: Vec<Series> = slice
+        .par_iter()
+        .map(|&i| {
+            let trace = dataset::read_trace(&args.data, &identity, i)?;
+            Ok(Series {
+                fz: trace.column(fz),
+                t0: trace.header.t0_s,
+                noise: trace.header.noise_std_n,
+            })
+        })
+        .collect::<Result<_, CliError>>()?;
+    let t0 = common_start(&series, &slice, &args.data)?;
+    let mut noises: Vec<f64> = series.iter().map(|s| s.noise).collect();
+    let noise = median(&mut noises).unwrap_or(0.0);
+    let (eta, eta_rule) = match args.eta {
+        Some(eta) => (eta, "given: --eta".to_string()),
+        None => (
+            eta_from_noise(noise, window),
+            format!(
+                "eta_from_noise: 3·√2·σ/√n, three standard errors of the change of a window \
+                 mean of white noise, with σ = {noise:.5} N (the median over episodes of the f_z \
+                 noise measured in the tare) and n = {window} samples per window"
+            ),
+        ),
+    };
+    let params = ConvergenceParams {
+        window,
+        // Noise-free data (a configuration without sensor noise) gives 0; the criterion needs
+        // a positive threshold, and the smallest one asks for no change at all.
+        eta: eta.max(f64::MIN_POSITIVE),
+        consecutive: CONSECUTIVE,
+        // The same contact level as the online criterion: calm free space is not convergence.
+        min_mean: identity.signature.contact_force,
+    };
+    let slices: Vec<&[f64]> = series.iter().map(|s| s.fz.as_slice()).collect();
+    let analysis =
+        analyze(&slices, &params).map_err(|e| CliError::input(&args.data, e.to_string()))?;
+    let window_s = window as f64 * dt;
+    // Times as the simulation computes them, control index × dt (row 0 is index k0), so window
+    // bounds print as the samples' own times.
+    let k0 = (t0 / dt).round();
+    let at = |samples: usize| (k0 + samples as f64) * dt;
+    let report = Report {
+        schema_version: SCHEMA_VERSION,
+        program_version: env!("CARGO_PKG_VERSION"),
+        controller: identity.controller.clone(),
+        episodes: series.len(),
+        collection_full: identity.full,
+        t0_s: t0,
+        dt_s: dt,
+        window_s,
+        window_samples: window,
+        consecutive: CONSECUTIVE,
+        eta_th: params.eta,
+        eta_rule,
+        noise_std_median_n: noise,
+        converged_s: analysis.converged_window.map(|k| at((k + 1) * window)),
+        converged_window: analysis.converged_window,
+        windows: analysis
+            .windows
+            .iter()
+            .map(|w| Window {
+                t_start_s: at(w.start),
+                t_end_s: at(w.start + window),
+                episodes: w.episodes,
+                mean_fz_n: w.mean,
+                mean_fz_ci95_n: w.mean_ci95,
+                two_sigma_of_means_n: w.two_sigma_of_means,
+                mean_two_sigma_fz_n: w.mean_two_sigma,
+                mean_two_sigma_fz_ci95_n: w.mean_two_sigma_ci95,
+                two_sigma_of_two_sigma_n: w.two_sigma_of_two_sigma,
+                deltas_n: w.deltas,
+                calm: w.calm,
+            })
+            .collect(),
+    };
+    files::create_dir(&args.out)?;
+    let json = args.out.join("convergence.json");
+    files::write_json(&json, &report)?;
+    let zoom = if identity.controller == "linear" {
+        Zoom::Last(ZOOM_S)
+    } else {
+        Zoom::First(ZOOM_S)
+    };
+    let mut written: Vec<PathBuf> = vec![json];
+    written.extend(convergence_plot::figures(&report, zoom, &args.out)?);
+    Ok(summary(&report, &written))
+}
+
+fn window_error(w: f64) -> CliError {
+    CliError::Usage {
+        flag: "--window-s",
+        value: w.to_string(),
+        allowed: "a length in s of at least two control periods and at most 60",
+    }
+}
+
+/// The time of row 0, which every episode must share: the windows are aligned on it.
+fn common_start(series: &[Series], slice: &[u64], data: &std::path::Path) -> Result<f64, CliError> {
+    let mut with_rows = series.iter().zip(slice).filter(|(s, _)| !s.fz.is_empty());
+    let Some((first, _)) = with_rows.next() else {
+        return Ok(series.first().map_or(0.0, |s| s.t0));
+    };
+    for (s, &i) in with_rows {
+        if (s.t0 - first.t0).abs() > 1e-9 {
+            return Err(CliError::input(
+                &dataset::trace_path(data, i),
+                format!(
+                    "t0_s {} differs from the first episode's {}: windows cannot be aligned",
+                    s.t0, first.t0
+                ),
+            ));
+        }
+    }
+    Ok(first.t0)
+}
+
+/// The text on standard output.
+fn summary(r: &Report, written: &[PathBuf]) -> String {
+    let mut s = String::new();
+    let counts: Vec<usize> = r.windows.iter().map(|w| w.episodes).collect();
+    let min = counts.iter().copied().min().unwrap_or(0);
+    // Writing to a String cannot fail.
+    let _ = writeln!(
+        s,
+        "convergence {}: {} episodes, {} windows of {:.4} s ({} samples) from t = {:.4} s",
+        r.controller,
+        r.episodes,
+        r.windows.len(),
+        r.window_s,
+        r.window_samples,
+        r.t0_s
+    );
+    let _ = writeln!(s, "eta_th           {:.5} N ({})", r.eta_th, r.eta_rule);
+    match (r.converged_s, r.converged_window) {
+        (Some(t), Some(k)) => {
+            let w = &r.windows[k];
+            let _ = writeln!(
+                s,
+                "converged        at {t:.3} s (end of window {k}), mean F_z {:.3} N, \
+                 2E[sigma(F_z)] {:.3} N",
+                w.mean_fz_n, w.mean_two_sigma_fz_n
+            );
+        }
+        _ => {
+            let _ = writeln!(s, "converged        no: criterion (3) never held");
+        }
+    }
+    if min < r.episodes {
+        let _ = writeln!(
+            s,
+            "episodes/window  {} down to {min}: attempts that ended (insertion{}) leave the \
+             later windows",
+            r.episodes,
+            if r.collection_full {
+                ""
+            } else {
+                " or convergence"
+            }
+        );
+    }
+    if !r.collection_full {
+        let _ = writeln!(
+            s,
+            "note             collected without --full: each episode covers only the time until \
+             it stopped at convergence, so later windows average the slower episodes only; \
+             collect with --full for the paper's analysis"
+        );
+    }
+    let files: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
+    let _ = writeln!(s, "wrote {}", files.join(", "));
+    s
+}

@@ -1,0 +1,444 @@
+//! A collection's folder, as `pih collect` and `pih merge` write it and `pih convergence` reads it:
+//!
+//! - `run.json`: the run's identity ([`RunIdentity`]), written before the first episode, so a
+//!   rerun can tell whether it continues this run or would mix two;
+//! - `episodes/NNNNNN.trace`: one per finished episode ([`crate::trace_file`]), renamed into place
+//!   only when complete, so an interrupted run keeps every episode it finished;
+//! - `signatures.csv`: one row per episode, sorted, built from the traces' headers only, so a
+//!   resumed, a merged and an uninterrupted run write the same bytes;
+//! - `meta.json`: the identity again, with counts, wall time and threads ([`Meta`]).
+
+use std::fmt::Write as _;
+use std::fs;
+use std::io;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+use nalgebra::Vector2;
+use pih_sim::{PlannedEpisode, SignatureParams, TestBedConfig, plan_episode};
+use serde::{Deserialize, Serialize};
+
+use crate::error::CliError;
+use crate::files;
+use crate::input::Shard;
+use crate::trace_file::{self, Trace, TraceHeader};
+
+/// Layout version of `run.json` and `meta.json`.
+pub const SCHEMA_VERSION: u32 = 1;
+/// The identity file.
+pub const RUN_FILE: &str = "run.json";
+/// The summary file.
+pub const META_FILE: &str = "meta.json";
+/// The table of signatures.
+pub const SIGNATURES_FILE: &str = "signatures.csv";
+/// The folder of trace files.
+pub const EPISODES_DIR: &str = "episodes";
+
+/// The header row of `signatures.csv`.
+pub const SIGNATURES_HEADER: &str = "episode,ex_mm,ey_mm,fx_n,fy_n,fz_n,mx_nm,my_nm,mz_nm,\
+t_converged_s,inserted,converged,t_inserted_s,peak_force_n";
+
+/// Everything that decides a collection's episodes: two runs with equal identities write equal
+/// files. `run.json` holds exactly this.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunIdentity {
+    /// Layout version, [`SCHEMA_VERSION`].
+    pub schema_version: u32,
+    /// Version of the program: another version may simulate differently, so it is part of the
+    /// identity and a collection is never continued by another version.
+    pub program_version: String,
+    /// `linear` or `nonlinear`.
+    pub controller: String,
+    /// Seed of the collection (episode i draws from its own stream of it).
+    pub seed: u64,
+    /// Episodes of the whole collection, all shards together.
+    pub episodes: u64,
+    /// The slice this folder holds; null for all of them.
+    pub shard: Option<Shard>,
+    /// Half-widths of the uniform misalignment ranges on x and y, mm.
+    pub range_mm: [f64; 2],
+    /// Whether every attempt ran to the configured duration (else it stopped at convergence).
+    pub full: bool,
+    /// How signatures were recorded (window in s, η_th in N, null: from the tare's noise).
+    pub signature: SignatureParams,
+    /// Units of `config`.
+    pub config_units: String,
+    /// The test bed's configuration, defaults filled in.
+    pub config: TestBedConfig,
+}
+
+impl RunIdentity {
+    /// The episodes this folder holds.
+    pub fn slice(&self) -> Range<u64> {
+        self.shard
+            .map_or(0..self.episodes, |s| s.slice(self.episodes))
+    }
+
+    /// Episode `i`: its misalignment and sensor seed.
+    pub fn plan(&self, i: u64) -> PlannedEpisode {
+        let [x, y] = self.range_mm;
+        plan_episode(self.seed, i, Vector2::new(x * 1e-3, y * 1e-3))
+    }
+
+    /// The first field in which `self` differs from `other`, as "the seed (1 in the folder, 2 in
+    /// this command)" with `labels` naming the two; None if they agree.
+    pub fn difference(&self, other: &Self, labels: [&str; 2]) -> Option<String> {
+        let [la, lb] = labels;
+        let field = |name: &str, a: String, b: String| {
+            (a != b).then(|| format!("the {name} ({a} {la}, {b} {lb})"))
+        };
+        let shard =
+            |s: &Option<Shard>| s.map_or("none".into(), |s| format!("{}/{}", s.index, s.count));
+        field(
+            "schema version",
+            self.schema_version.to_string(),
+            other.schema_version.to_string(),
+        )
+        .or_else(|| {
+            field(
+                "program version",
+                self.program_version.clone(),
+                other.program_version.clone(),
+            )
+        })
+        .or_else(|| {
+            field(
+                "controller",
+                self.controller.clone(),
+                other.controller.clone(),
+            )
+        })
+        .or_else(|| field("seed", self.seed.to_string(), other.seed.to_string()))
+        .or_else(|| {
+            field(
+                "episodes",
+                self.episodes.to_string(),
+                other.episodes.to_string(),
+            )
+        })
+        .or_else(|| field("shard", shard(&self.shard), shard(&other.shard)))
+        .or_else(|| {
+            field(
+                "range_mm",
+                format!("{:?}", self.range_mm),
+                format!("{:?}", other.range_mm),
+            )
+        })
+        .or_else(|| {
+            field(
+                "--full setting",
+                self.full.to_string(),
+                other.full.to_string(),
+            )
+        })
+        .or_else(|| {
+            (self.signature != other.signature).then(|| "the signature parameters".to_string())
+        })
+        .or_else(|| {
+            (self.config_units != other.config_units || self.config != other.config)
+                .then(|| "the test-bed configuration (--config)".to_string())
+        })
+    }
+}
+
+/// The misalignment of a planned episode, mm, exactly as the trace header stores it.
+pub fn planned_mm(plan: &PlannedEpisode) -> [f64; 2] {
+    let e = plan.scenario.misalignment;
+    [e.x * 1e3, e.y * 1e3]
+}
+
+/// How many episodes of what kind a folder holds.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Counts {
+    /// Trace files, one per episode of the slice.
+    pub episodes_in_dir: u64,
+    /// Episodes whose peg went in.
+    pub inserted: u64,
+    /// Episodes whose force converged (online criterion).
+    pub converged: u64,
+    /// Episodes found finished and not run again by the run that wrote this.
+    pub resumed: u64,
+}
+
+/// `meta.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Meta {
+    /// Layout version, [`SCHEMA_VERSION`].
+    pub schema_version: u32,
+    /// Version of the program that wrote the episodes.
+    pub program_version: String,
+    /// `linear` or `nonlinear`.
+    pub controller: String,
+    /// Seed of the collection.
+    pub seed: u64,
+    /// Episodes of the whole collection, all shards together.
+    pub episodes: u64,
+    /// The slice this folder holds; null for all.
+    pub shard: Option<Shard>,
+    /// Half-widths of the misalignment ranges, mm.
+    pub range_mm: [f64; 2],
+    /// Whether attempts ran to the configured duration.
+    pub full: bool,
+    /// How signatures were recorded.
+    pub signature: SignatureParams,
+    /// Version of the trace files' layout.
+    pub trace_format_version: u32,
+    /// Counts.
+    pub counts: Counts,
+    /// Wall time of the run that wrote this (for a merge: the shards' sum), s.
+    pub wall_time_s: f64,
+    /// Worker threads of that run; null for a merge.
+    pub threads: Option<usize>,
+    /// Units of `config`.
+    pub config_units: String,
+    /// The test bed's configuration, defaults filled in.
+    pub config: TestBedConfig,
+}
+
+impl Meta {
+    /// The identity of the run it describes.
+    pub fn identity(&self) -> RunIdentity {
+        RunIdentity {
+            schema_version: self.schema_version,
+            program_version: self.program_version.clone(),
+            controller: self.controller.clone(),
+            seed: self.seed,
+            episodes: self.episodes,
+            shard: self.shard,
+            range_mm: self.range_mm,
+            full: self.full,
+            signature: self.signature,
+            config_units: self.config_units.clone(),
+            config: self.config,
+        }
+    }
+}
+
+/// The trace file of episode `i`.
+pub fn trace_path(dir: &Path, i: u64) -> PathBuf {
+    dir.join(EPISODES_DIR).join(format!("{i:06}.trace"))
+}
+
+fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<Option<T>, CliError> {
+    let text = match fs::read_to_string(path) {
+        Ok(text) => text,
+        Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(CliError::input(path, format!("cannot read: {e}"))),
+    };
+    serde_json::from_str(&text)
+        .map(Some)
+        .map_err(|e| CliError::input(path, format!("not a file of this program's layout: {e}")))
+}
+
+/// The folder's `meta.json`; an error if it has none (the collection did not finish).
+pub fn read_meta(dir: &Path) -> Result<Meta, CliError> {
+    let path = dir.join(META_FILE);
+    read_json(&path)?.ok_or_else(|| {
+        CliError::input(
+            &path,
+            "missing: not a finished collection (rerun its `pih collect` to finish it)",
+        )
+    })
+}
+
+/// Readies `dir` for the run `identity`: creates it, refuses it if it holds another run, writes
+/// `run.json`, and removes temporary files an interrupted run left behind.
+pub fn open(dir: &Path, identity: &RunIdentity) -> Result<(), CliError> {
+    let episodes = dir.join(EPISODES_DIR);
+    files::create_dir(&episodes)?;
+    let run_path = dir.join(RUN_FILE);
+    let stored_run: Option<RunIdentity> = read_json(&run_path)?;
+    let stored_meta = read_json::<Meta>(&dir.join(META_FILE))?.map(|m| m.identity());
+    for (name, stored) in [(RUN_FILE, &stored_run), (META_FILE, &stored_meta)] {
+        let labels = ["in the folder", "in this command"];
+        if let Some(difference) = stored.as_ref().and_then(|s| s.difference(identity, labels)) {
+            return Err(CliError::input(
+                dir,
+                format!(
+                    "holds another collection: its {name} differs in {difference}; use another \
+                     --out, or the same flags to continue it"
+                ),
+            ));
+        }
+    }
+    let entries = fs::read_dir(&episodes).map_err(|e| CliError::input(&episodes, e.to_string()))?;
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if name.starts_with('.') && name.contains(".tmp") {
+            // A write that an interrupted run did not finish; its episode runs again.
+            let _ = fs::remove_file(entry.path());
+        } else if stored_run.is_none() && stored_meta.is_none() && name.ends_with(".trace") {
+            return Err(CliError::input(
+                dir,
+                "holds trace files but no run.json: they cannot be told from another run's; \
+                 use an empty --out",
+            ));
+        }
+    }
+    if stored_run.is_none() {
+        files::write_json(&run_path, identity)?;
+    }
+    Ok(())
+}
+
+/// Reads episode `i`'s trace from `dir` and checks that it belongs to `identity`.
+pub fn read_trace(dir: &Path, identity: &RunIdentity, i: u64) -> Result<Trace, CliError> {
+    let path = trace_path(dir, i);
+    let bytes = fs::read(&path).map_err(|e| CliError::input(&path, format!("cannot read: {e}")))?;
+    let trace = trace_file::decode(bytes).map_err(|m| CliError::input(&path, m))?;
+    check_header(identity, i, &trace.header).map_err(|m| CliError::input(&path, m))?;
+    Ok(trace)
+}
+
+/// Whether `header` is episode `i` of `identity`: its index, misalignment and control period.
+fn check_header(identity: &RunIdentity, i: u64, header: &TraceHeader) -> Result<(), String> {
+    if header.episode != i {
+        return Err(format!("holds episode {}, not {i}", header.episode));
+    }
+    let [ex, ey] = planned_mm(&identity.plan(i));
+    if header.ex_mm != ex || header.ey_mm != ey {
+        return Err(format!(
+            "misalignment ({}, {}) mm, but episode {i} of this run is at ({ex}, {ey}) mm: \
+             the file is from another run",
+            header.ex_mm, header.ey_mm
+        ));
+    }
+    if header.dt_s != identity.config.timing.dt {
+        return Err(format!(
+            "dt_s {} differs from the configuration's {}",
+            header.dt_s, identity.config.timing.dt
+        ));
+    }
+    Ok(())
+}
+
+/// Writes `signatures.csv` and `meta.json` for `headers` (the slice's, sorted) and returns the
+/// meta written.
+pub fn finish(
+    dir: &Path,
+    identity: &RunIdentity,
+    headers: &[TraceHeader],
+    resumed: u64,
+    wall_time_s: f64,
+    threads: Option<usize>,
+) -> Result<Meta, CliError> {
+    files::write_atomic(&dir.join(SIGNATURES_FILE), |out| {
+        out.write_all(signatures_csv(headers).as_bytes())
+    })?;
+    let count = |f: fn(&TraceHeader) -> bool| headers.iter().filter(|h| f(h)).count() as u64;
+    let meta = Meta {
+        schema_version: SCHEMA_VERSION,
+        program_version: identity.program_version.clone(),
+        controller: identity.controller.clone(),
+        seed: identity.seed,
+        episodes: identity.episodes,
+        shard: identity.shard,
+        range_mm: identity.range_mm,
+        full: identity.full,
+        signature: identity.signature,
+        trace_format_version: trace_file::VERSION,
+        counts: Counts {
+            episodes_in_dir: headers.len() as u64,
+            inserted: count(|h| h.inserted),
+            converged: count(|h| h.converged),
+            resumed,
+        },
+        wall_time_s,
+        threads,
+        config_units: identity.config_units.clone(),
+        config: identity.config,
+    };
+    files::write_json(&dir.join(META_FILE), &meta)?;
+    Ok(meta)
+}
+
+/// The table: fixed six decimals (1e-6 mm, N, N·m, s: below every resolution that matters), empty
+/// fields for times that did not happen.
+pub fn signatures_csv(headers: &[TraceHeader]) -> String {
+    let mut s = String::with_capacity(160 * (headers.len() + 1));
+    let time = |t: Option<f64>| t.map_or(String::new(), |t| format!("{t:.6}"));
+    s.push_str(SIGNATURES_HEADER);
+    s.push('\n');
+    for h in headers {
+        // Writing to a String cannot fail.
+        let _ = writeln!(
+            s,
+            "{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{},{},{:.6}",
+            h.episode,
+            h.ex_mm,
+            h.ey_mm,
+            h.fx_n,
+            h.fy_n,
+            h.fz_n,
+            h.mx_nm,
+            h.my_nm,
+            h.mz_nm,
+            time(h.t_converged_s),
+            h.inserted,
+            h.converged,
+            time(h.t_inserted_s),
+            h.peak_force_n,
+        );
+    }
+    s
+}
+
+/// The median of the convergence times of the episodes that converged.
+pub fn median_converged(headers: &[TraceHeader]) -> Option<f64> {
+    let mut t: Vec<f64> = headers.iter().filter_map(|h| h.t_converged_s).collect();
+    median(&mut t)
+}
+
+/// The median of `values` (sorted in place); None if empty.
+pub fn median(values: &mut [f64]) -> Option<f64> {
+    values.sort_by(f64::total_cmp);
+    let n = values.len();
+    match n {
+        0 => None,
+        _ if n % 2 == 1 => Some(values[n / 2]),
+        _ => Some(0.5 * (values[n / 2 - 1] + values[n / 2])),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn median_of_odd_even_and_empty() {
+        assert_eq!(median(&mut [3.0, 1.0, 2.0]), Some(2.0));
+        assert_eq!(median(&mut [4.0, 1.0, 2.0, 3.0]), Some(2.5));
+        assert_eq!(median(&mut []), None);
+    }
+
+    #[test]
+    fn identities_name_their_first_difference() {
+        let a = RunIdentity {
+            schema_version: SCHEMA_VERSION,
+            program_version: "0.1.0".into(),
+            controller: "linear".into(),
+            seed: 1,
+            episodes: 10,
+            shard: None,
+            range_mm: [3.0, 3.0],
+            full: false,
+            signature: SignatureParams::default(),
+            config_units: "SI".into(),
+            config: TestBedConfig::default(),
+        };
+        let l = ["there", "here"];
+        assert_eq!(a.difference(&a.clone(), l), None);
+        let mut b = a.clone();
+        b.seed = 2;
+        assert_eq!(a.difference(&b, l).unwrap(), "the seed (1 there, 2 here)");
+        let mut c = a.clone();
+        c.config.trajectory.duration = 12.0;
+        assert!(a.difference(&c, l).unwrap().contains("--config"));
+        let mut d = a.clone();
+        d.shard = Some(Shard { index: 0, count: 2 });
+        assert_eq!(
+            a.difference(&d, l).unwrap(),
+            "the shard (none there, 0/2 here)"
+        );
+    }
+}
