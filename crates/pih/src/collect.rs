@@ -208,7 +208,7 @@ fn report(
     } else {
         String::new()
     };
-    let mode = if meta.full {
+    let mode = if meta.run.full {
         "attempts run to the configured duration (--full)"
     } else {
         "attempts stop at convergence"
@@ -221,11 +221,11 @@ fn report(
          median t_converged_s {median}\n\
          wall time        {:.2} s ({:.2} s simulating, {rate:.1} episodes/s, {} threads)\n\
          wrote {}, {}, {} trace files in {}\n",
-        meta.controller,
+        meta.run.controller,
         slice.start,
         slice.end,
-        meta.episodes,
-        meta.seed,
+        meta.run.episodes,
+        meta.run.seed,
         c.episodes_in_dir,
         c.resumed,
         c.inserted,

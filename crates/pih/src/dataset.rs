@@ -160,27 +160,12 @@ pub struct Counts {
     pub resumed: u64,
 }
 
-/// `meta.json`.
+/// `meta.json`: the run's identity and what came of it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Meta {
-    /// Layout version, [`SCHEMA_VERSION`].
-    pub schema_version: u32,
-    /// Version of the program that wrote the episodes.
-    pub program_version: String,
-    /// `linear` or `nonlinear`.
-    pub controller: String,
-    /// Seed of the collection.
-    pub seed: u64,
-    /// Episodes of the whole collection, all shards together.
-    pub episodes: u64,
-    /// The slice this folder holds; null for all.
-    pub shard: Option<Shard>,
-    /// Half-widths of the misalignment ranges, mm.
-    pub range_mm: [f64; 2],
-    /// Whether attempts ran to the configured duration.
-    pub full: bool,
-    /// How signatures were recorded.
-    pub signature: SignatureParams,
+    /// The run it describes (the same fields as `run.json`).
+    #[serde(flatten)]
+    pub run: RunIdentity,
     /// Version of the trace files' layout.
     pub trace_format_version: u32,
     /// Counts.
@@ -189,28 +174,12 @@ pub struct Meta {
     pub wall_time_s: f64,
     /// Worker threads of that run; null for a merge.
     pub threads: Option<usize>,
-    /// Units of `config`.
-    pub config_units: String,
-    /// The test bed's configuration, defaults filled in.
-    pub config: TestBedConfig,
 }
 
 impl Meta {
     /// The identity of the run it describes.
     pub fn identity(&self) -> RunIdentity {
-        RunIdentity {
-            schema_version: self.schema_version,
-            program_version: self.program_version.clone(),
-            controller: self.controller.clone(),
-            seed: self.seed,
-            episodes: self.episodes,
-            shard: self.shard,
-            range_mm: self.range_mm,
-            full: self.full,
-            signature: self.signature,
-            config_units: self.config_units.clone(),
-            config: self.config,
-        }
+        self.run.clone()
     }
 }
 
@@ -327,15 +296,7 @@ pub fn finish(
     })?;
     let count = |f: fn(&TraceHeader) -> bool| headers.iter().filter(|h| f(h)).count() as u64;
     let meta = Meta {
-        schema_version: SCHEMA_VERSION,
-        program_version: identity.program_version.clone(),
-        controller: identity.controller.clone(),
-        seed: identity.seed,
-        episodes: identity.episodes,
-        shard: identity.shard,
-        range_mm: identity.range_mm,
-        full: identity.full,
-        signature: identity.signature,
+        run: identity.clone(),
         trace_format_version: trace_file::VERSION,
         counts: Counts {
             episodes_in_dir: headers.len() as u64,
@@ -345,8 +306,6 @@ pub fn finish(
         },
         wall_time_s,
         threads,
-        config_units: identity.config_units.clone(),
-        config: identity.config,
     };
     files::write_json(&dir.join(META_FILE), &meta)?;
     Ok(meta)

@@ -63,11 +63,11 @@ pub fn run(args: &MergeArgs) -> Result<String, CliError> {
          converged        {}\n\
          wall time        {:.2} s (shards' sum)\n\
          wrote {}, {}, {} trace files in {}\n",
-        meta.controller,
+        meta.run.controller,
         shards.len(),
         c.episodes_in_dir,
-        meta.episodes,
-        meta.seed,
+        meta.run.episodes,
+        meta.run.seed,
         c.inserted,
         c.converged,
         meta.wall_time_s,
