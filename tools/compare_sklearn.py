@@ -144,6 +144,10 @@ def main():
 
     blas = [(i.get("internal_api"), i.get("architecture"), i.get("num_threads")) for i in threadpool_info()]
     print(f"scikit-learn {sklearn.__version__}, numpy {np.__version__}, BLAS {blas}")
+    # Timings are only comparable on an otherwise idle machine: the load is printed before and
+    # after, so that a run disturbed by other work shows it.
+    load_start = os.getloadavg()
+    print(f"load average at start: {load_start[0]:.2f} (1 min), cpus {os.cpu_count()}", flush=True)
     print(f"optimised kernel: {args.kernel}; Rust restarts from {'the same points as' if args.starts == 'same' else 'other points than'} scikit-learn")
     print(f"data: {n} rows, {len(tr)} train / {len(te)} test, {int((X[:, 2] > 35).sum())} with fz spikes")
 
@@ -194,7 +198,7 @@ def main():
                     "accuracy": float(np.mean(pred == (ete > 0))), "proba": proba},
             "gpr": {"theta": list(r.kernel_.theta), "lml": r.log_marginal_likelihood_value_,
                     "rmse_mm": float(np.sqrt(np.mean((rm - ete) ** 2))),
-                    "direction_accuracy": float(np.mean((rm > 0) == (ete > 0)))},
+                    "direction_accuracy": float(np.mean((rm > 0) == (ete > 0))), "mean": rm},
         }
         return entry, (c, r), {"gpc_fit": t1 - t0, "gpc_predict": t2 - t1, "gpr_fit": t3 - t2, "gpr_predict": t4 - t3}
 
@@ -208,7 +212,7 @@ def main():
             for key, v in t.items():
                 times.setdefault((axis, key), []).append(v)
             total += sum(t.values())
-            print(f"sklearn {axis}: GPC fit {t['gpc_fit']:.1f} s, GPR fit {t['gpr_fit']:.1f} s")
+            print(f"sklearn {axis}: GPC fit {t['gpc_fit']:.1f} s, GPR fit {t['gpr_fit']:.1f} s", flush=True)
         totals.append(total)
     total = float(np.median(totals))
     for axis in E:
@@ -291,6 +295,9 @@ def main():
             )
             print(f"      theta rust    {np.round(ro[model]['theta'], 3).tolist()}")
             print(f"      theta sklearn {np.round(so[model]['theta'], 3).tolist()}")
+        dp = stats(ro["gpc"]["proba"], so["gpc"]["proba"])["max_abs"]
+        dm = stats(ro["gpr"]["mean"], so["gpr"]["mean"])["max_abs"]
+        print(f"    {axis} test predictions: max |p_rust - p_sklearn| {dp:.1e}, max |mean_rust - mean_sklearn| {dm:.1e} mm")
         print(f"    {axis} GPR direction accuracy: rust {ro['gpr']['direction_accuracy']:.4f} "
               f"sklearn {so['gpr']['direction_accuracy']:.4f}")
         print(f"    {axis} robust scaling (rust): accuracy {rs['robust_scaling'][axis]['accuracy']:.4f}, "
@@ -320,14 +327,17 @@ def main():
           f"sklearn / rust = {total / t_r:.1f}x (medians of {max(1, args.repeat)}; "
           f"rust {np.round(rs['total_fit_predict_s_per_repeat'], 2).tolist()}, sklearn {np.round(totals, 2).tolist()})")
 
+    load_end = os.getloadavg()
+    print(f"load average at end: {load_end[0]:.2f} (1 min), {load_end[1]:.2f} (5 min)")
     summary = {
         "schema_version": 1, "optimised_kernel": args.kernel, "starts": args.starts, "sklearn_version": sklearn.__version__, "numpy_version": np.__version__,
         "blas": blas, "checks": checks, "time_rust_s": t_r, "time_sklearn_s": total,
         "time_rust_s_per_repeat": rs["total_fit_predict_s_per_repeat"], "time_sklearn_s_per_repeat": totals,
         "speedup": total / t_r, "rust_process_wall_s": rust_wall,
-        "optimised": {a: {"rust": {m: {k: v for k, v in rs["optimised"][a][m].items() if k != "proba"}
+        "load_average_start": load_start, "load_average_end": load_end,
+        "optimised": {a: {"rust": {m: {k: v for k, v in rs["optimised"][a][m].items() if k not in ("proba", "mean")}
                                    for m in ["gpc", "gpr"]},
-                          "sklearn": {m: {k: v for k, v in sk_opt[a][m].items() if k != "proba"}
+                          "sklearn": {m: {k: v for k, v in sk_opt[a][m].items() if k not in ("proba", "mean")}
                                       for m in ["gpc", "gpr"]}} for a in E},
         "forest": {a: {"rust": rs["forest"][a], "sklearn": {k: np.asarray(v).tolist() if k in ("mean", "std") else v
                                                           for k, v in sk_forest[a].items()}} for a in E},

@@ -310,6 +310,7 @@ fn main() {
                 "gpr": {
                     "theta": theta_gpr(&r), "lml": r.log_marginal_likelihood(),
                     "rmse_mm": metrics::rmse(&rp.mean, &d.e_test[a]).unwrap(),
+                    "mean": rp.mean,
                     "direction_accuracy": metrics::direction_accuracy(&rp.mean, &d.e_test[a]).unwrap(),
                     "evaluations": rs.evaluations(),
                     "runs": rs.runs.iter().map(|r| json!({"lml": r.log_marginal_likelihood,
