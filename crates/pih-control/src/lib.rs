@@ -25,6 +25,7 @@ mod convergence;
 mod error;
 mod linear;
 mod nonlinear;
+mod safety;
 mod stock;
 
 pub use any::{AnyController, ControllerKind};
@@ -37,6 +38,7 @@ pub use convergence::{
 pub use error::ControlError;
 pub use linear::{LinearAccommodation, LinearAccommodationParams};
 pub use nonlinear::{NonlinearAccommodation, NonlinearAccommodationParams, opposing_force};
+pub use safety::{ForceLimit, ForceLimitParams, SafetyStatus};
 pub use stock::StockCompliance;
 
 /// A pose `[x, y, z, rx, ry, rz]` (m, rad), an increment of one, or a wrench

@@ -37,6 +37,7 @@ pub mod lbfgs;
 mod linalg;
 pub mod matrix;
 pub mod metrics;
+pub mod misalignment;
 pub mod scaling;
 pub mod search;
 pub mod split;
@@ -44,3 +45,4 @@ pub mod tree;
 
 pub use error::LearnError;
 pub use matrix::Matrix;
+pub use misalignment::{MisalignmentModel, MisalignmentParams, MisalignmentPrediction};

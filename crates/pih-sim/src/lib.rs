@@ -7,6 +7,7 @@
 //! the [`peg`]'s surface meets the [`fixture`] through the [`contact`] model; the [`sensor`]
 //! reads the wrench back. [`testbed`] steps them together, [`episode`] runs an insertion attempt.
 
+pub mod attempt;
 pub mod bench;
 pub mod body;
 pub mod config;
@@ -22,6 +23,7 @@ pub mod signature;
 pub mod stiffness;
 pub mod testbed;
 
+pub use attempt::Attempt;
 pub use config::TestBedConfig;
 pub use episode::{Episode, Flow, Outcome, STEADY_WINDOW, Sample, Scenario, run_episode};
 pub use error::SimError;

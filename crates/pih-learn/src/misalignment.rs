@@ -1,0 +1,350 @@
+//! The misalignment model of the insertion policy: the four models of paper V-C/V-D fitted to
+//! one table of force signatures and kept together, because they are only meaningful together
+//! (same features, same units, same training data).
+//!
+//! - two classifiers ([`GpcModel`]), one per axis: P(ex > 0 | signature), P(ey > 0 | signature);
+//! - two regressors ([`GprModel`]), one per axis: ex and ey in metres, with predictive std.
+//!
+//! The misalignment is the peg axis' position minus the hole axis' position in the world's x-y
+//! plane (CONVENTIONS.md); a positive prediction on x means the peg sits on the +x side of the
+//! hole and the correction moves it towards -x. Inputs are sensor wrenches in the sensor frame,
+//! N and N·m, in the column order of the model's [`FeatureSet`]. Each model carries its own input
+//! scaler, fitted on the training rows only.
+//!
+//! The serialised form carries [`SCHEMA_VERSION`] and the feature names; loading a file of
+//! another version, or one whose feature names or counts disagree with its models, is an error.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::LearnError;
+use crate::features::FeatureSet;
+use crate::gpc::{GpcModel, GpcParams, ValidGpcParams};
+use crate::gpr::{GprModel, GprParams, ValidGprParams};
+use crate::matrix::Matrix;
+
+/// Version of the serialised [`MisalignmentModel`]; bumped whenever a field changes meaning.
+pub const SCHEMA_VERSION: u32 = 1;
+
+/// Parameters of a [`MisalignmentModel`] fit.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct MisalignmentParams {
+    /// Which wrench components the models see.
+    pub features: FeatureSet,
+    /// Parameters of both classifiers (one per axis).
+    pub classifier: GpcParams,
+    /// Parameters of both regressors (one per axis); targets in metres.
+    pub regressor: GprParams,
+}
+
+/// Checked [`MisalignmentParams`], ready to fit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ValidMisalignmentParams {
+    features: FeatureSet,
+    classifier: ValidGpcParams,
+    regressor: ValidGprParams,
+}
+
+impl MisalignmentParams {
+    /// Validates both models' parameters.
+    pub fn check(&self) -> Result<ValidMisalignmentParams, LearnError> {
+        Ok(ValidMisalignmentParams {
+            features: self.features,
+            classifier: self.classifier.check()?,
+            regressor: self.regressor.check()?,
+        })
+    }
+}
+
+impl ValidMisalignmentParams {
+    /// The feature set the models will see.
+    pub fn features(&self) -> FeatureSet {
+        self.features
+    }
+
+    /// Fits the four models to signatures `x` (one row per episode, the feature set's columns in
+    /// order, N and N·m) and the misalignments `ex_m`, `ey_m` (metres). The four fits are
+    /// independent and run in parallel; each is deterministic, so the result is too.
+    pub fn fit(
+        &self,
+        x: &Matrix,
+        ex_m: &[f64],
+        ey_m: &[f64],
+    ) -> Result<MisalignmentModel, LearnError> {
+        if x.n_cols() != self.features.len() {
+            return Err(LearnError::FeatureCount {
+                what: "misalignment training inputs",
+                expected: self.features.len(),
+                got: x.n_cols(),
+            });
+        }
+        crate::error::check_len("ex training targets", x.n_rows(), ex_m.len())?;
+        crate::error::check_len("ey training targets", x.n_rows(), ey_m.len())?;
+        let sign = |e: &[f64]| e.iter().map(|&v| v > 0.0).collect::<Vec<_>>();
+        let (sx, sy) = (sign(ex_m), sign(ey_m));
+        let ((cx, cy), (rx, ry)) = rayon::join(
+            || {
+                rayon::join(
+                    || self.classifier.fit(x, &sx),
+                    || self.classifier.fit(x, &sy),
+                )
+            },
+            || {
+                rayon::join(
+                    || self.regressor.fit(x, ex_m),
+                    || self.regressor.fit(x, ey_m),
+                )
+            },
+        );
+        MisalignmentModel::new(self.features, [cx?, cy?], [rx?, ry?])
+    }
+}
+
+/// What the models say about one signature.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MisalignmentPrediction {
+    /// P(ex > 0), P(ey > 0) from the classifiers, in [0, 1].
+    pub p_positive: [f64; 2],
+    /// Predictive mean of (ex, ey) from the regressors, m.
+    pub mean_m: [f64; 2],
+    /// Predictive standard deviation of the latent (ex, ey) (without the observation noise), m.
+    pub std_m: [f64; 2],
+}
+
+/// The fitted classifiers and regressors of both axes, with their feature set.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "ModelFile", into = "ModelFile")]
+pub struct MisalignmentModel {
+    features: FeatureSet,
+    classifiers: [GpcModel; 2],
+    regressors: [GprModel; 2],
+}
+
+/// The serialised form: what a model file holds.
+#[derive(Serialize, Deserialize)]
+struct ModelFile {
+    schema_version: u32,
+    features: FeatureSet,
+    feature_names: Vec<String>,
+    classifier_x: GpcModel,
+    classifier_y: GpcModel,
+    regressor_x: GprModel,
+    regressor_y: GprModel,
+}
+
+impl From<MisalignmentModel> for ModelFile {
+    fn from(m: MisalignmentModel) -> Self {
+        let [classifier_x, classifier_y] = m.classifiers;
+        let [regressor_x, regressor_y] = m.regressors;
+        ModelFile {
+            schema_version: SCHEMA_VERSION,
+            features: m.features,
+            feature_names: m.features.columns().iter().map(|s| s.to_string()).collect(),
+            classifier_x,
+            classifier_y,
+            regressor_x,
+            regressor_y,
+        }
+    }
+}
+
+impl TryFrom<ModelFile> for MisalignmentModel {
+    type Error = LearnError;
+    fn try_from(f: ModelFile) -> Result<Self, LearnError> {
+        if f.schema_version != SCHEMA_VERSION {
+            return Err(LearnError::InvalidParam {
+                field: "schema_version",
+                value: f.schema_version.to_string(),
+                allowed: "the version this program writes (see pih_learn::misalignment::SCHEMA_VERSION)",
+            });
+        }
+        let names = f.features.columns();
+        if f.feature_names.len() != names.len()
+            || f.feature_names.iter().zip(names).any(|(a, b)| a != b)
+        {
+            return Err(LearnError::InvalidParam {
+                field: "feature_names",
+                value: f.feature_names.join(","),
+                allowed: "the columns of the file's feature set: fx_n,fy_n,fz_n,mx_nm,my_nm,mz_nm (full) or fx_n,fy_n,mx_nm,my_nm (reduced)",
+            });
+        }
+        MisalignmentModel::new(
+            f.features,
+            [f.classifier_x, f.classifier_y],
+            [f.regressor_x, f.regressor_y],
+        )
+    }
+}
+
+impl MisalignmentModel {
+    /// Assembles fitted models, checking that each takes the feature set's inputs.
+    pub fn new(
+        features: FeatureSet,
+        classifiers: [GpcModel; 2],
+        regressors: [GprModel; 2],
+    ) -> Result<Self, LearnError> {
+        let d = features.len();
+        let counts = [
+            ("classifier_x", classifiers[0].n_features()),
+            ("classifier_y", classifiers[1].n_features()),
+            ("regressor_x", regressors[0].n_features()),
+            ("regressor_y", regressors[1].n_features()),
+        ];
+        for (what, got) in counts {
+            if got != d {
+                return Err(LearnError::FeatureCount {
+                    what,
+                    expected: d,
+                    got,
+                });
+            }
+        }
+        Ok(MisalignmentModel {
+            features,
+            classifiers,
+            regressors,
+        })
+    }
+
+    /// The feature set the models take.
+    pub fn features(&self) -> FeatureSet {
+        self.features
+    }
+
+    /// The classifier of the sign of ex (axis 0) or ey (axis 1).
+    pub fn classifier(&self, axis: usize) -> &GpcModel {
+        &self.classifiers[axis.min(1)]
+    }
+
+    /// The regressor of ex (axis 0) or ey (axis 1), metres.
+    pub fn regressor(&self, axis: usize) -> &GprModel {
+        &self.regressors[axis.min(1)]
+    }
+
+    /// Predictions for signatures `x` (one row each, the feature set's columns in order).
+    pub fn predict(&self, x: &Matrix) -> Result<Vec<MisalignmentPrediction>, LearnError> {
+        if x.n_cols() != self.features.len() {
+            return Err(LearnError::FeatureCount {
+                what: "misalignment model inputs",
+                expected: self.features.len(),
+                got: x.n_cols(),
+            });
+        }
+        let px = self.classifiers[0].predict_proba(x)?;
+        let py = self.classifiers[1].predict_proba(x)?;
+        let rx = self.regressors[0].predict(x)?;
+        let ry = self.regressors[1].predict(x)?;
+        Ok((0..x.n_rows())
+            .map(|i| MisalignmentPrediction {
+                p_positive: [px[i], py[i]],
+                mean_m: [rx.mean[i], ry.mean[i]],
+                std_m: [
+                    rx.latent_variance[i].max(0.0).sqrt(),
+                    ry.latent_variance[i].max(0.0).sqrt(),
+                ],
+            })
+            .collect())
+    }
+
+    /// The prediction for one full sensor wrench [fx, fy, fz, mx, my, mz] (N, N·m, sensor
+    /// frame): the model's features are picked from it.
+    pub fn predict_wrench(&self, wrench: &[f64; 6]) -> Result<MisalignmentPrediction, LearnError> {
+        let row: Vec<f64> = match self.features {
+            FeatureSet::Full => wrench.to_vec(),
+            FeatureSet::Reduced => vec![wrench[0], wrench[1], wrench[3], wrench[4]],
+        };
+        let x = Matrix::new(1, row.len(), row)?;
+        x.check_finite("wrench")?;
+        let mut p = self.predict(&x)?;
+        p.pop().ok_or(LearnError::TooFewSamples {
+            what: "misalignment model inputs",
+            got: 0,
+            need: 1,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::search::SearchParams;
+
+    /// Signatures of a peg resting on the hole's edge: the lateral force and the moment point
+    /// away from the side the peg overhangs (a toy of the physics: f ≈ -k e, m ≈ c e⊥).
+    fn toy() -> (Matrix, Vec<f64>, Vec<f64>) {
+        let mut rows = Vec::new();
+        let (mut ex, mut ey) = (Vec::new(), Vec::new());
+        for i in 0..40 {
+            let a = i as f64 * 0.7;
+            let (x, y) = (2e-3 * a.cos(), 2e-3 * (1.3 * a).sin());
+            rows.push([
+                -300.0 * x,
+                -300.0 * y,
+                11.8,
+                10.0 * y,
+                -10.0 * x,
+                1e-4 * (i % 3) as f64,
+            ]);
+            ex.push(x);
+            ey.push(y);
+        }
+        (Matrix::from_rows(&rows).unwrap(), ex, ey)
+    }
+
+    fn quick() -> MisalignmentParams {
+        let mut p = MisalignmentParams::default();
+        p.classifier.search = SearchParams {
+            n_restarts: 0,
+            ..SearchParams::default()
+        };
+        p.regressor.search = p.classifier.search.clone();
+        p
+    }
+
+    #[test]
+    fn predicts_the_side_and_size_of_the_misalignment() {
+        let (x, ex, ey) = toy();
+        let model = quick().check().unwrap().fit(&x, &ex, &ey).unwrap();
+        // A peg 1.5 mm on +x, 1 mm on -y of the hole.
+        let p = model
+            .predict_wrench(&[-0.45, 0.3, 11.8, -0.01, -0.015, 0.0])
+            .unwrap();
+        assert!(p.p_positive[0] > 0.7 && p.p_positive[1] < 0.3, "{p:?}");
+        assert!((p.mean_m[0] - 1.5e-3).abs() < 0.3e-3, "{p:?}");
+        assert!((p.mean_m[1] + 1.0e-3).abs() < 0.3e-3, "{p:?}");
+        assert!(p.std_m.iter().all(|s| s.is_finite() && *s >= 0.0));
+    }
+
+    #[test]
+    fn round_trips_and_refuses_other_versions_and_features() {
+        let (x, ex, ey) = toy();
+        let model = quick().check().unwrap().fit(&x, &ex, &ey).unwrap();
+        let json = serde_json::to_string(&model).unwrap();
+        let back: MisalignmentModel = serde_json::from_str(&json).unwrap();
+        let w = [-0.2, 0.1, 11.0, 0.0, 0.01, 0.0];
+        assert_eq!(
+            model.predict_wrench(&w).unwrap(),
+            back.predict_wrench(&w).unwrap()
+        );
+
+        let old = json.replace("\"schema_version\":1", "\"schema_version\":0");
+        let e = serde_json::from_str::<MisalignmentModel>(&old).unwrap_err();
+        assert!(e.to_string().contains("schema_version"), "{e}");
+        let renamed = json.replace("\"mz_nm\"", "\"tz_nm\"");
+        let e = serde_json::from_str::<MisalignmentModel>(&renamed).unwrap_err();
+        assert!(e.to_string().contains("feature_names"), "{e}");
+        let reduced = json.replace("\"features\":\"full\"", "\"features\":\"reduced\"");
+        assert!(serde_json::from_str::<MisalignmentModel>(&reduced).is_err());
+    }
+
+    #[test]
+    fn wrong_input_width_is_an_error() {
+        let (x, ex, ey) = toy();
+        let narrow = x.select_columns(&[0, 1, 3, 4]);
+        let e = quick().check().unwrap().fit(&narrow, &ex, &ey).unwrap_err();
+        assert!(matches!(e, LearnError::FeatureCount { .. }), "{e}");
+        let w = [0.0, 0.0, 1.0, f64::NAN, 0.0, 0.0];
+        let model = quick().check().unwrap().fit(&x, &ex, &ey).unwrap();
+        assert!(model.predict_wrench(&w).is_err());
+    }
+}

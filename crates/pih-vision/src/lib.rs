@@ -1,0 +1,50 @@
+//! Vision front end of the peg-in-hole toolkit (paper VI-A): a simulated RGB-D camera standing in
+//! for the D435, generated data sets annotated in labelme's format, a learned segmenter of the
+//! hole class (feature `learned`, candle on CPU), a Hough-circle baseline, and the 3D
+//! localisation of a hole from its mask and the registered depth.
+//!
+//! Units are SI inside (metres, radians); files and people get millimetres where they say so.
+//! Frames: W (z up, fixture top at z = 0, CONVENTIONS.md), camera C (x right, y down, z along the
+//! optical axis), fixture F (origin at the hole centre). The numeric core (render, network,
+//! fits) does no I/O; [`io`] and [`dataset`] read and encode files.
+//!
+//! ```no_run
+//! use pih_vision::{CameraParams, DetectParams, HoleDetector, Scene, SceneParams, render};
+//! use rand::SeedableRng;
+//! let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+//! let camera = CameraParams::default().camera().unwrap();
+//! let scene = Scene::with_hole_at(&SceneParams::default(), [0.02, -0.01], &mut rng).unwrap();
+//! let frame = render(&camera, &scene, &mut rng);
+//! let hole = HoleDetector::hough(DetectParams::default()).best(&frame);
+//! ```
+
+#![warn(missing_docs)]
+
+pub mod camera;
+pub mod dataset;
+pub mod detector;
+pub mod error;
+pub mod eval;
+pub mod features;
+pub mod hough;
+pub mod image;
+pub mod io;
+pub mod labelme;
+pub mod localise;
+pub mod render;
+pub mod scene;
+#[cfg(feature = "learned")]
+pub mod segmenter;
+
+pub use camera::{Camera, CameraParams, CameraPose, DepthNoise, Intrinsics};
+pub use detector::{DetectParams, HoleDetector, Method};
+pub use error::VisionError;
+pub use eval::{Evaluation, MethodReport};
+pub use features::TrainSample;
+pub use image::{Frame, RgbImage};
+pub use labelme::Annotation;
+pub use localise::{Candidate, Detection, LocaliseParams};
+pub use render::render;
+pub use scene::{DistractorParams, Scene, SceneParams};
+#[cfg(feature = "learned")]
+pub use segmenter::{Segmenter, TrainParams, TrainProgress, train};

@@ -1,0 +1,232 @@
+//! The simulated RGB-D camera: ray casting of the scene's geometry into a colour image and a
+//! registered depth image, with a stereo camera's noise and dropouts.
+//!
+//! Colour: one ray per pixel, and 3×3 rays where a pixel's neighbours show another surface or
+//! another brightness (so edges fall between pixels as they do on a real sensor), each shaded with a point light (Lambert and Blinn-Phong, with a
+//! shadow ray) and an ambient term scaled by the share of the sky a point sees (dark inside
+//! holes); then auto-exposure, gamma 2.2, noise and 8-bit quantisation.
+//!
+//! Depth: the ray through the pixel's centre. A point that the stereo partner camera (one
+//! baseline to the right) cannot see has no depth (inside holes, beside tall objects), as have,
+//! at random, pixels at depth discontinuities, dark pixels, points deep in a cavity and any pixel; the rest get Gaussian
+//! noise whose standard deviation grows with the square of the depth.
+
+use nalgebra::Vector3;
+use rand::{Rng, RngExt};
+use rand_distr::{Distribution, StandardNormal};
+use rayon::prelude::*;
+
+use crate::camera::Camera;
+use crate::image::{Frame, RgbImage};
+use crate::scene::{Hit, Ray, Scene};
+
+/// One pixel before noise: linear radiance, depth (0: nothing hit or unseen by the partner),
+/// the surface hit, and whether the point lies deep in a cavity.
+#[derive(Debug, Clone, Copy, Default)]
+struct Raw {
+    rgb: [f32; 3],
+    depth: f32,
+    id: u32,
+    cavity: bool,
+}
+
+/// Subsample offsets of an edge pixel (3×3, box filter).
+const SUBSAMPLES: [f64; 3] = [-1.0 / 3.0, 0.0, 1.0 / 3.0];
+
+fn shade(scene: &Scene, hit: &Hit, p: &Vector3<f64>, eye: &Vector3<f64>, d_ref: f64) -> [f64; 3] {
+    let light = &scene.light;
+    let lp = Vector3::from(light.position_m);
+    let lv = lp - p;
+    let dist = lv.norm();
+    let l = lv / dist;
+    let cos = hit.n.dot(&l);
+    let falloff = (d_ref / dist).powi(2);
+    let (direct, spec) = if cos > 0.0 && !scene.occluded(p, &hit.n, &lp) {
+        let v = (eye - p).normalize();
+        let h = (l + v).normalize();
+        let s = hit.specular * hit.n.dot(&h).max(0.0).powf(hit.shininess);
+        (cos * falloff, s * falloff)
+    } else {
+        (0.0, 0.0)
+    };
+    let k = light.ambient * hit.sky + (1.0 - light.ambient) * direct;
+    [0, 1, 2].map(|c| (hit.albedo[c] * k + spec) * light.color[c])
+}
+
+/// Radiance along the ray through image point (u, v), and the hit.
+fn radiance(
+    camera: &Camera,
+    scene: &Scene,
+    u: f64,
+    v: f64,
+    d_ref: f64,
+) -> ([f64; 3], Option<(Hit, Vector3<f64>)>) {
+    let eye = camera.position().coords;
+    let ray = Ray {
+        o: eye,
+        d: camera.ray_w(u, v),
+    };
+    match scene.intersect(&ray, 100.0) {
+        Some(hit) => {
+            let p = ray.o + ray.d * hit.t;
+            (shade(scene, &hit, &p, &eye, d_ref), Some((hit, p)))
+        }
+        None => ([0.0; 3], None),
+    }
+}
+
+fn trace_pixel(
+    camera: &Camera,
+    scene: &Scene,
+    u: f64,
+    v: f64,
+    partner: &Vector3<f64>,
+    d_ref: f64,
+) -> Raw {
+    let (rgb, hit) = radiance(camera, scene, u, v, d_ref);
+    let (depth, id, cavity) = match hit {
+        Some((hit, p)) => {
+            let seen = hit.n.dot(&(partner - p)) > 0.0 && !scene.occluded(&p, &hit.n, partner);
+            let z = if seen {
+                camera.to_camera(&nalgebra::Point3::from(p)).z as f32
+            } else {
+                0.0
+            };
+            (z, hit.id, hit.sky < 0.5)
+        }
+        None => (0.0, u32::MAX, false),
+    };
+    Raw {
+        rgb: rgb.map(|c| c as f32),
+        depth,
+        id,
+        cavity,
+    }
+}
+
+/// Whether pixel `i` sits on an edge: a 4-neighbour shows another surface or a clearly
+/// different radiance.
+fn is_edge(raw: &[Raw], w: usize, h: usize, u: usize, v: usize) -> bool {
+    let p = &raw[v * w + u];
+    let lum = |q: &Raw| q.rgb[0] + q.rgb[1] + q.rgb[2];
+    let lp = lum(p);
+    [(1isize, 0isize), (-1, 0), (0, 1), (0, -1)]
+        .iter()
+        .any(|&(du, dv)| {
+            let (x, y) = (u as isize + du, v as isize + dv);
+            if x < 0 || y < 0 || x as usize >= w || y as usize >= h {
+                return false;
+            }
+            let q = &raw[y as usize * w + x as usize];
+            q.id != p.id || (lum(q) - lp).abs() > 0.03 * (lum(q) + lp).max(0.05)
+        })
+}
+
+/// Renders `scene` as `camera` sees it, with the camera's noise drawn from `rng`.
+///
+/// The same scene, camera and generator state give the same frame, for any number of threads
+/// (rows are ray-cast in parallel; all random draws happen afterwards, in pixel order).
+pub fn render<R: Rng + ?Sized>(camera: &Camera, scene: &Scene, rng: &mut R) -> Frame {
+    let k = *camera.intrinsics();
+    let (w, h) = (k.width as usize, k.height as usize);
+    let noise = camera.params.noise;
+    let partner =
+        camera.position().coords + camera.rotation() * Vector3::new(noise.baseline_m, 0.0, 0.0);
+    let d_ref = (Vector3::from(scene.light.position_m) - scene.hole_centre_w()).norm();
+    let mut raw = vec![Raw::default(); w * h];
+    raw.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
+        for (u, px) in row.iter_mut().enumerate() {
+            *px = trace_pixel(camera, scene, u as f64, v as f64, &partner, d_ref);
+        }
+    });
+    // Edge pixels (other surface or contrast beside them) average 3×3 rays instead of one.
+    let smooth: Vec<[f32; 3]> = (0..h)
+        .into_par_iter()
+        .flat_map_iter(|v| {
+            let raw = &raw;
+            (0..w).map(move |u| {
+                if !is_edge(raw, w, h, u, v) {
+                    return raw[v * w + u].rgb;
+                }
+                let mut acc = [0.0f64; 3];
+                for dv in SUBSAMPLES {
+                    for du in SUBSAMPLES {
+                        let (c, _) = radiance(camera, scene, u as f64 + du, v as f64 + dv, d_ref);
+                        for k in 0..3 {
+                            acc[k] += c[k] / 9.0;
+                        }
+                    }
+                }
+                acc.map(|c| c as f32)
+            })
+        })
+        .collect();
+    for (r, s) in raw.iter_mut().zip(&smooth) {
+        r.rgb = *s;
+    }
+
+    // Auto-exposure: the mean luminance maps to about 0.3 before gamma.
+    let mean: f64 = raw
+        .iter()
+        .map(|p| f64::from(0.299 * p.rgb[0] + 0.587 * p.rgb[1] + 0.114 * p.rgb[2]))
+        .sum::<f64>()
+        / (w * h) as f64;
+    let exposure = (0.3 / mean.max(1e-6)).clamp(0.2, 20.0);
+    let mut color = RgbImage::new(k.width, k.height);
+    for (px, out) in raw.iter().zip(color.data.chunks_exact_mut(3)) {
+        for (c, o) in out.iter_mut().enumerate() {
+            let lin = (f64::from(px.rgb[c]) * exposure).clamp(0.0, 1.0);
+            let n: f64 = StandardNormal.sample(rng);
+            let val = lin.powf(1.0 / 2.2) * 255.0 + n * noise.color_noise;
+            *o = val.round().clamp(0.0, 255.0) as u8;
+        }
+    }
+
+    // Depth: discontinuities on the clean map, then noise and dropouts in pixel order.
+    let clean: Vec<f32> = raw.iter().map(|p| p.depth).collect();
+    let jump = noise.edge_jump_m as f32;
+    let mut depth = clean.clone();
+    for v in 0..h {
+        for u in 0..w {
+            let i = v * w + u;
+            let z = clean[i];
+            let edge = z > 0.0
+                && [(1isize, 0isize), (-1, 0), (0, 1), (0, -1)]
+                    .iter()
+                    .any(|&(du, dv)| {
+                        let (x, y) = (u as isize + du, v as isize + dv);
+                        x >= 0 && y >= 0 && (x as usize) < w && (y as usize) < h && {
+                            let zn = clean[y as usize * w + x as usize];
+                            zn <= 0.0 || (zn - z).abs() > jump
+                        }
+                    });
+            let gray = {
+                let c = &color.data[i * 3..i * 3 + 3];
+                0.299 * f64::from(c[0]) + 0.587 * f64::from(c[1]) + 0.114 * f64::from(c[2])
+            };
+            let n: f64 = StandardNormal.sample(rng);
+            let drop_edge = edge && rng.random_bool(noise.edge_dropout);
+            let drop_dark = gray < 30.0 && rng.random_bool(noise.dark_dropout);
+            let drop_any = rng.random_bool(noise.random_dropout);
+            let drop_cavity = raw[i].cavity && rng.random_bool(noise.cavity_dropout);
+            let zf = f64::from(z);
+            if z <= 0.0
+                || drop_edge
+                || drop_dark
+                || drop_any
+                || drop_cavity
+                || zf < noise.min_depth_m
+                || zf > noise.max_depth_m
+            {
+                depth[i] = 0.0;
+            } else {
+                depth[i] = (zf + n * noise.sigma(zf)) as f32;
+            }
+        }
+    }
+    Frame {
+        color,
+        depth_m: depth,
+        camera: camera.params,
+    }
+}
