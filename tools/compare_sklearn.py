@@ -10,19 +10,19 @@ tools/.venv on the first run; the Rust build and tests never need them):
 kernel, for a fair timing of scikit-learn; the script prints the kernel it ran).
 
 What it does:
-1. generates 1200 force signatures shaped like the collection's (fx, fy, fz in N, mx, my, mz in
+1. generates 1200 force signatures (or, with --signatures CSV, reads a collection's settled ones) shaped like the collection's (fx, fy, fz in N, mx, my, mz in
    N m) from a hidden misalignment (ex, ey) in [-3, 3] mm: lateral forces and moments that are
    saturating, coupled functions of it plus sensor noise, a normal force that hardly depends on its
    sign, and rare contact spikes; labels are the signs of ex and ey, targets ex and ey in mm;
 2. splits it 70/30 (840/360), stratified on the pair of labels, and writes data.csv and
-   config.json to tools/out/compare-KERNEL/;
+   config.json to tools/out/compare-DATA-KERNEL/ (DATA: synthetic or signatures);
 3. fits scikit-learn's GaussianProcessRegressor, GaussianProcessClassifier and
    RandomForestClassifier (inputs standardised on the training split) with fixed and with
    optimised hyper-parameters (an isotropic RBF kernel, or with --kernel ard one length scale per
    feature; the fixed-hyper-parameter checks always use per-feature length scales), timing the
    optimised fit + predict of both axes;
 4. runs `cargo run --release -p pih-learn --example compare`, which does the same in Rust;
-5. prints the agreement and writes tools/out/compare-KERNEL/summary.json.
+5. prints the agreement and writes tools/out/compare-DATA-KERNEL/summary.json.
 
 Checks: with fixed hyper-parameters the GPR predictive mean and variance and the GPC latent mean
 and variance agree to 1e-6, the class probabilities to 1e-3; with optimised hyper-parameters the
@@ -83,6 +83,21 @@ def generate(rng, n):
     return X, ex, ey
 
 
+def read_signatures(path):
+    """The settled signatures of a collection: (X n x 6, ex, ey) with ex, ey in mm."""
+    import csv
+
+    import numpy as np
+
+    rows = []
+    with open(path) as f:
+        for r in csv.DictReader(f):
+            if r["inserted"] == "false" and r["converged"] == "true":
+                rows.append([float(r[c]) for c in FEATURES + ["ex_mm", "ey_mm"]])
+    a = np.array(rows)
+    return a[:, :6], a[:, 6], a[:, 7]
+
+
 def stats(a, b):
     import numpy as np
 
@@ -101,8 +116,12 @@ def main():
                          "the fair timing) or its own seeded draws")
     ap.add_argument("--repeat", type=int, default=1,
                     help="timed repetitions of the optimised fits on each side; medians are reported")
+    ap.add_argument("--signatures", metavar="CSV",
+                    help="use a collection's signatures.csv (pih collect) instead of synthetic data: "
+                         "the episodes that did not insert and converged")
     args = ap.parse_args()
-    OUT = os.path.join(HERE, "out", f"compare-{args.kernel}")
+    tag = "signatures" if args.signatures else "synthetic"
+    OUT = os.path.join(HERE, "out", f"compare-{tag}-{args.kernel}")
     import numpy as np
     import sklearn
     from sklearn.ensemble import RandomForestClassifier
@@ -129,7 +148,11 @@ def main():
 
     os.makedirs(OUT, exist_ok=True)
     rng = np.random.default_rng(seed)
-    X, ex, ey = generate(rng, n)
+    if args.signatures:
+        X, ex, ey = read_signatures(args.signatures)
+        n = len(ex)
+    else:
+        X, ex, ey = generate(rng, n)
     strata = 2 * (ex > 0) + (ey > 0)
     idx_train, idx_test = train_test_split(np.arange(n), test_size=0.3, stratify=strata, random_state=seed)
     is_test = np.zeros(n, int)
@@ -312,10 +335,27 @@ def main():
         for i, nm in enumerate(FEATURES):
             print(f"    {axis} {nm:6s} rust {fr['mean'][i]:.4f} ± {fr['std'][i]:.4f}   "
                   f"sklearn {fs['mean'][i]:.4f} ± {fs['std'][i]:.4f}")
-        check(f"{axis} importance ranking", rank_r == rank_s, f"rust {names(rank_r)}; sklearn {names(rank_s)}")
+        # Two forests grown from different random streams differ by their Monte Carlo error, about
+        # std / sqrt(trees) per feature: a pair ranked differently counts as a disagreement only
+        # if both sides tell the two features apart by more than twice that error.
+        se_r = np.array(fr["std"]) / np.sqrt(trees)
+        se_s = np.array(fs["std"]) / np.sqrt(trees)
+        pos_r = {f: k for k, f in enumerate(rank_r)}
+        pos_s = {f: k for k, f in enumerate(rank_s)}
+        swapped = []
+        for a in range(len(FEATURES)):
+            for b in range(len(FEATURES)):
+                if pos_r[a] < pos_r[b] and pos_s[a] > pos_s[b]:
+                    dr = abs(fr["mean"][a] - fr["mean"][b]) / np.hypot(se_r[a], se_r[b])
+                    ds = abs(fs["mean"][a] - fs["mean"][b]) / np.hypot(se_s[a], se_s[b])
+                    swapped.append((FEATURES[a], FEATURES[b], dr, ds))
+        resolved = [w for w in swapped if w[2] > 2.0 and w[3] > 2.0]
+        ties = "; ".join(f"{a}/{b} apart by {dr:.1f} and {ds:.1f} standard errors" for a, b, dr, ds in swapped)
+        check(f"{axis} importance ranking", not resolved,
+              f"rust {names(rank_r)}; sklearn {names(rank_s)}" + (f" (swapped within noise: {ties})" if swapped else ""))
         print(f"    {axis} forest accuracy rust {fr['accuracy']:.4f} sklearn {fs['accuracy']:.4f}")
 
-    print("\n== time: fit + predict, 840 train / 360 test, GPC + GPR for both axes, optimised ==")
+    print(f"\n== time: fit + predict, {len(idx_train)} train / {len(idx_test)} test, GPC + GPR for both axes, optimised ==")
     t_r = rs["total_fit_predict_s"]
     for axis in E:
         for model in ["gpc", "gpr"]:

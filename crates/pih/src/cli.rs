@@ -37,6 +37,27 @@ pub enum Command {
     /// The convergence analysis of a collection (paper V-B, criterion (3)): window statistics
     /// of F_z over episodes, convergence.json and figures 5-8.
     Convergence(ConvergenceArgs),
+    /// Fit the misalignment models of a collection (paper V-C, V-D): a GP classifier of the sign
+    /// of ex and of ey, a GP regressor of each; writes model.json and metrics.json.
+    Train(TrainArgs),
+    /// Random-forest feature importances of a collection's signatures (paper figure 9):
+    /// importance.json and importance.png/.svg.
+    Importance(ImportanceArgs),
+    /// Predict the direction and size of the misalignment from one sensor wrench with a model
+    /// written by `pih train`.
+    Predict(PredictArgs),
+    /// The paper end to end on the simulated test bed: collections with both controllers,
+    /// convergence, models, importances, vision, insertion trials; results.json and a
+    /// self-contained report, index.html.
+    Reproduce(ReproduceArgs),
+    /// The vision front end (paper VI-A): generate RGB-D data sets with labelme annotations,
+    /// train the hole segmenter, detect a hole's 3D position, evaluate against the Hough
+    /// baseline, time it.
+    Vision(crate::vision::VisionArgs),
+    /// Insertion experiments with the force policy of paper VI-B: random fixture placements, a
+    /// hole estimate, corrections from the models of `pih train`; insert.json and the corrective
+    /// paths (paths.png/.svg).
+    Insert(crate::insert::InsertArgs),
 }
 
 /// A controller, by the name used on the command line and in configuration files.
@@ -224,4 +245,130 @@ pub struct ConvergenceArgs {
     /// the samples per window (the same rule for every controller).
     #[arg(long, value_name = "N", allow_hyphen_values = true)]
     pub eta: Option<f64>,
+}
+
+/// Which wrench components the models see.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum FeaturesName {
+    /// [fx, fy, fz, mx, my, mz].
+    Full,
+    /// The paper's reduced set [fx, fy, mx, my].
+    Reduced,
+}
+
+/// How the model inputs are scaled (fitted on the training rows only).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ScalingName {
+    /// (x - mean) / standard deviation.
+    Standard,
+    /// (x - median) / inter-quartile range: barely moved by rare contact spikes.
+    Robust,
+}
+
+/// Arguments of `pih train`.
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    /// Folder of a finished collection (`pih collect`): its signatures.csv and meta.json.
+    #[arg(long, value_name = "DIR")]
+    pub data: PathBuf,
+
+    /// Output folder: model.json (the four models, versioned) and metrics.json.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+
+    /// Wrench components the models see.
+    #[arg(long, value_enum, value_name = "SET", default_value = "full")]
+    pub features: FeaturesName,
+
+    /// Input scaling.
+    #[arg(long, value_enum, value_name = "KIND", default_value = "standard")]
+    pub scaling: ScalingName,
+
+    /// Fraction of the episodes held out for the test metrics (stratified by the signs of ex
+    /// and ey), in (0, 1).
+    #[arg(long, value_name = "F", default_value_t = 0.3)]
+    pub test_fraction: f64,
+
+    /// Instead of one split: k-fold cross-validation (2 to 20 folds); the metrics are the mean
+    /// and standard deviation over the folds, and model.json is fitted on all episodes.
+    #[arg(long, value_name = "K",
+          value_parser = clap::value_parser!(u64).range(2..=20))]
+    pub folds: Option<u64>,
+
+    /// Seed of the split and of the hyper-parameter restarts.
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub seed: u64,
+
+    /// Random restarts of each hyper-parameter search, after the run from the default start.
+    #[arg(long, value_name = "N", default_value_t = 2,
+          value_parser = clap::value_parser!(u64).range(0..=50))]
+    pub restarts: u64,
+}
+
+/// Arguments of `pih importance`.
+#[derive(Debug, Args)]
+pub struct ImportanceArgs {
+    /// Folder of a finished collection (`pih collect`).
+    #[arg(long, value_name = "DIR")]
+    pub data: PathBuf,
+
+    /// Output folder: importance.json, importance.png, importance.svg.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+
+    /// Wrench components ranked.
+    #[arg(long, value_enum, value_name = "SET", default_value = "full")]
+    pub features: FeaturesName,
+
+    /// Trees per forest (one forest per axis), 1 to 10000.
+    #[arg(long, value_name = "N", default_value_t = 100,
+          value_parser = clap::value_parser!(u64).range(1..=10_000))]
+    pub trees: u64,
+
+    /// Seed of the bootstrap samples and feature subsets.
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub seed: u64,
+}
+
+/// Arguments of `pih predict`.
+#[derive(Debug, Args)]
+pub struct PredictArgs {
+    /// A model file written by `pih train` (model.json).
+    #[arg(long, value_name = "FILE")]
+    pub model: PathBuf,
+
+    /// The settled sensor wrench: fx,fy,fz in N and mx,my,mz in N·m, sensor frame, comma
+    /// separated (six numbers, whatever the model's feature set: it picks its own).
+    #[arg(long, value_name = "FX,FY,FZ,MX,MY,MZ", allow_hyphen_values = true)]
+    pub wrench: String,
+
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Arguments of `pih reproduce`.
+#[derive(Debug, Args)]
+pub struct ReproduceArgs {
+    /// Output folder (see the README for its layout); rerun on the same folder to continue an
+    /// interrupted reproduction.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+
+    /// A small version for a smoke test: 120 episodes per collection, a few images and trials.
+    #[arg(long)]
+    pub quick: bool,
+
+    /// Seed of every stage.
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub seed: u64,
+
+    /// Test-bed configuration (TOML, SI units; missing fields take their defaults).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+
+    /// Worker threads of the parallel stages (default: one per core); results do not depend on it.
+    #[arg(long, value_name = "N",
+          value_parser = clap::value_parser!(u64).range(1..=1024))]
+    pub threads: Option<u64>,
 }

@@ -58,6 +58,21 @@ fn number_pair(text: &str, ok: impl Fn(f64) -> bool) -> Option<[f64; 2]> {
     Some([component(x)?, component(y)?])
 }
 
+/// Parses `--wrench FX,FY,FZ,MX,MY,MZ`: six finite numbers, forces in N, moments in N·m.
+pub fn wrench(text: &str) -> Result<[f64; 6], CliError> {
+    let bad = || CliError::Usage {
+        flag: "--wrench",
+        value: text.to_string(),
+        allowed: "six finite numbers separated by commas: fx,fy,fz in N, mx,my,mz in N·m",
+    };
+    let values: Vec<f64> = text
+        .split(',')
+        .map(|s| s.trim().parse::<f64>().ok().filter(|v| v.is_finite()))
+        .collect::<Option<_>>()
+        .ok_or_else(bad)?;
+    values.try_into().map_err(|_| bad())
+}
+
 /// Largest half-width of a collection's misalignment range, mm: beyond it the peg misses the
 /// hole's neighbourhood and the signature says nothing about the hole.
 pub const MAX_RANGE_MM: f64 = 20.0;
@@ -126,6 +141,23 @@ pub fn load_config(path: Option<&Path>) -> Result<TestBedConfig, CliError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn parses_wrenches() {
+        assert_eq!(
+            wrench("0.1, -0.2,11.8,0,1e-3,-0").unwrap(),
+            [0.1, -0.2, 11.8, 0.0, 1e-3, 0.0]
+        );
+        for bad in [
+            "",
+            "1,2,3,4,5",
+            "1,2,3,4,5,6,7",
+            "1,2,3,4,5,nan",
+            "1,2,x,4,5,6",
+        ] {
+            assert!(wrench(bad).is_err(), "{bad}");
+        }
+    }
 
     #[test]
     fn parses_pairs() {

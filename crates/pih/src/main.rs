@@ -11,14 +11,24 @@ mod dataset;
 mod envelope;
 mod error;
 mod files;
+mod importance;
 mod input;
+mod insert;
+mod insert_plot;
 mod merge;
 mod plot;
+mod predict;
 mod progress;
+mod report;
+mod reproduce;
+mod results;
+mod signatures;
 mod simulate;
 mod summary;
 mod trace;
 mod trace_file;
+mod train;
+mod vision;
 
 use std::io::{self, Write};
 use std::process::ExitCode;
@@ -51,6 +61,12 @@ fn main() -> ExitCode {
         Command::Collect(args) => collect::run(args),
         Command::Merge(args) => merge::run(args),
         Command::Convergence(args) => convergence::run(args),
+        Command::Train(args) => train::run(args),
+        Command::Importance(args) => importance::run(args),
+        Command::Predict(args) => predict::run(args),
+        Command::Reproduce(args) => reproduce::run(args),
+        Command::Vision(args) => vision::run(args),
+        Command::Insert(args) => insert::run(args),
     };
     match result.and_then(|text| print(&text)) {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,12 +1,26 @@
 //! The progress bar of long commands, on stderr. indicatif hides it when stderr is not a
 //! terminal, so logs and tests see only the final report.
 
-use indicatif::{ProgressBar, ProgressState, ProgressStyle};
+use std::sync::OnceLock;
+
+use indicatif::{MultiProgress, ProgressBar, ProgressState, ProgressStyle};
+
+/// The bars of one process, drawn together: `pih reproduce` shows its stage bar above the bar of
+/// the stage it runs.
+fn bars() -> &'static MultiProgress {
+    static BARS: OnceLock<MultiProgress> = OnceLock::new();
+    BARS.get_or_init(MultiProgress::new)
+}
+
+/// Draws `bar` with the process's other bars (below them) and returns it.
+pub fn attach(bar: ProgressBar) -> ProgressBar {
+    bars().add(bar)
+}
 
 /// A bar over `total` episodes of which `done` are finished already (resumed): episodes done,
 /// rate and time left.
 pub fn episodes(total: u64, done: u64) -> ProgressBar {
-    let bar = ProgressBar::new(total);
+    let bar = attach(ProgressBar::new(total));
     let style =
         ProgressStyle::with_template("{pos}/{len} episodes  {rate}  ETA {eta}  [{wide_bar}]")
             .map(|s| {

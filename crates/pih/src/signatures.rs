@@ -1,0 +1,224 @@
+//! Reading a collection's `signatures.csv` back as training data for the models.
+//!
+//! Columns are found by name, so a table from a real arm with the same names (`ex_mm`, `ey_mm`,
+//! `fx_n` … `mz_nm`) works too; `inserted` and `converged` are optional. An episode whose peg
+//! went in has no settled signature (the force never reached the edge's steady state), and one
+//! that never converged has none either: both are left out of training and counted.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use pih_learn::Matrix;
+use pih_learn::features::{self, FeatureSet};
+use serde::Serialize;
+
+use crate::error::CliError;
+
+/// The file name inside a collection's folder.
+pub const FILE: &str = "signatures.csv";
+
+/// The rows of a signature table that can train a model, and what was left out.
+#[derive(Debug, Clone)]
+pub struct TrainingData {
+    /// The table the rows came from.
+    pub path: PathBuf,
+    /// One row per kept episode, the feature set's columns in order (N, N·m).
+    pub features: Matrix,
+    /// ex of each kept episode, m.
+    pub ex_m: Vec<f64>,
+    /// ey of each kept episode, m.
+    pub ey_m: Vec<f64>,
+    /// What was kept and left out.
+    pub counts: RowCounts,
+}
+
+/// How many rows of the table served, and why the others did not.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct RowCounts {
+    /// Rows in the table.
+    pub rows: usize,
+    /// Rows used.
+    pub used: usize,
+    /// Left out: the peg went in (no signature).
+    pub excluded_inserted: usize,
+    /// Left out: the force never converged.
+    pub excluded_unconverged: usize,
+    /// Left out: a feature or the misalignment was missing or not finite.
+    pub excluded_incomplete: usize,
+}
+
+/// Reads `dir/signatures.csv` and keeps the rows with a settled signature, `set`'s columns.
+pub fn read_training(dir: &Path, set: FeatureSet) -> Result<TrainingData, CliError> {
+    let path = dir.join(FILE);
+    let text = fs::read_to_string(&path).map_err(|e| {
+        CliError::input(
+            &path,
+            format!("cannot read: {e} (a collection folder written by `pih collect` is needed)"),
+        )
+    })?;
+    parse(&path, &text, set)
+}
+
+fn parse(path: &Path, text: &str, set: FeatureSet) -> Result<TrainingData, CliError> {
+    let mut lines = text.lines().enumerate();
+    let header: Vec<&str> = match lines.next() {
+        Some((_, h)) => h.split(',').map(str::trim).collect(),
+        None => return Err(CliError::input(path, "empty: no header row")),
+    };
+    let column = |name: &str| header.iter().position(|h| *h == name);
+    let need = |name: &str| {
+        column(name).ok_or_else(|| {
+            CliError::input(
+                path,
+                format!("no column {name}; the header is {}", header.join(",")),
+            )
+        })
+    };
+    let (ex, ey) = (need("ex_mm")?, need("ey_mm")?);
+    for name in set.columns() {
+        need(name)?;
+    }
+    let (inserted, converged) = (column("inserted"), column("converged"));
+
+    let mut numeric: Vec<Vec<f64>> = Vec::new();
+    let mut counts = RowCounts {
+        rows: 0,
+        used: 0,
+        excluded_inserted: 0,
+        excluded_unconverged: 0,
+        excluded_incomplete: 0,
+    };
+    for (i, line) in lines {
+        if line.trim().is_empty() {
+            continue;
+        }
+        counts.rows += 1;
+        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+        if fields.len() != header.len() {
+            return Err(CliError::input(
+                path,
+                format!(
+                    "line {}: {} fields, the header has {}",
+                    i + 1,
+                    fields.len(),
+                    header.len()
+                ),
+            ));
+        }
+        let flag = |c: Option<usize>, default: bool| -> Result<bool, CliError> {
+            match c.map(|c| fields[c]) {
+                None => Ok(default),
+                Some("true") => Ok(true),
+                Some("false") => Ok(false),
+                Some(v) => Err(CliError::input(
+                    path,
+                    format!(
+                        "line {}: {} = \"{v}\": must be true or false",
+                        i + 1,
+                        header[c.unwrap_or(0)]
+                    ),
+                )),
+            }
+        };
+        if flag(inserted, false)? {
+            counts.excluded_inserted += 1;
+            continue;
+        }
+        if !flag(converged, true)? {
+            counts.excluded_unconverged += 1;
+            continue;
+        }
+        let mut row = Vec::with_capacity(fields.len());
+        for (c, f) in fields.iter().enumerate() {
+            let v = if f.is_empty() {
+                f64::NAN
+            } else {
+                match f.parse::<f64>() {
+                    Ok(v) => v,
+                    // Non-numeric columns (the flags) are not features; they become NaN.
+                    Err(_) if Some(c) == inserted || Some(c) == converged => f64::NAN,
+                    Err(_) => {
+                        return Err(CliError::input(
+                            path,
+                            format!("line {}: {} = \"{f}\": must be a number", i + 1, header[c]),
+                        ));
+                    }
+                }
+            };
+            row.push(v);
+        }
+        if !(row[ex].is_finite() && row[ey].is_finite()) {
+            counts.excluded_incomplete += 1;
+            continue;
+        }
+        numeric.push(row);
+    }
+    let selected = features::select(&header, &numeric, set)
+        .map_err(|e| CliError::input(path, e.to_string()))?;
+    counts.excluded_incomplete += selected.dropped;
+    counts.used = selected.rows.len();
+    let ex_m = selected
+        .rows
+        .iter()
+        .map(|&r| numeric[r][ex] / 1e3)
+        .collect();
+    let ey_m = selected
+        .rows
+        .iter()
+        .map(|&r| numeric[r][ey] / 1e3)
+        .collect();
+    Ok(TrainingData {
+        path: path.to_path_buf(),
+        features: selected.features,
+        ex_m,
+        ey_m,
+        counts,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const TABLE: &str = "\
+episode,ex_mm,ey_mm,fx_n,fy_n,fz_n,mx_nm,my_nm,mz_nm,t_converged_s,inserted,converged,t_inserted_s,peak_force_n
+0,-0.5,-2.5,-0.1,-0.2,11.8,-0.07,0.01,0.0,20.5,false,true,,12.0
+1,0.04,0.7,-0.01,-0.4,0.09,-0.04,0.001,0.0,,true,false,4.9,5.4
+2,2.1,-2.6,0.02,-0.01,11.7,-0.05,-0.04,0.0,20.5,false,true,,12.0
+3,1.0,1.0,0.3,0.2,3.0,0.01,0.02,0.0,,false,false,,3.1
+4,1.0,1.0,,0.2,3.0,0.01,0.02,0.0,20.5,false,true,,3.1
+";
+
+    #[test]
+    fn keeps_settled_signatures_and_counts_the_rest() {
+        let d = parse(Path::new("s.csv"), TABLE, FeatureSet::Reduced).unwrap();
+        assert_eq!(
+            d.counts,
+            RowCounts {
+                rows: 5,
+                used: 2,
+                excluded_inserted: 1,
+                excluded_unconverged: 1,
+                excluded_incomplete: 1,
+            }
+        );
+        assert_eq!(d.features.row(1), &[0.02, -0.01, -0.05, -0.04]);
+        let close = |a: &[f64], b: [f64; 2]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-15);
+        assert!(close(&d.ex_m, [-0.5e-3, 2.1e-3]), "{:?}", d.ex_m);
+        assert!(close(&d.ey_m, [-2.5e-3, -2.6e-3]), "{:?}", d.ey_m);
+    }
+
+    #[test]
+    fn names_what_is_wrong() {
+        let no_col = TABLE.replace("my_nm", "tau_y");
+        let e = parse(Path::new("s.csv"), &no_col, FeatureSet::Full).unwrap_err();
+        assert!(e.to_string().contains("no column my_nm"), "{e}");
+        let bad_flag = TABLE.replace("20.5,false,true,,12.0", "20.5,no,true,,12.0");
+        let e = parse(Path::new("s.csv"), &bad_flag, FeatureSet::Full).unwrap_err();
+        assert!(e.to_string().contains("line 2: inserted = \"no\""), "{e}");
+        let bad_num = TABLE.replace("-0.5,-2.5", "-0.5,abc");
+        let e = parse(Path::new("s.csv"), &bad_num, FeatureSet::Full).unwrap_err();
+        assert!(e.to_string().contains("ey_mm = \"abc\""), "{e}");
+        assert_eq!(e.exit_code(), 2);
+    }
+}

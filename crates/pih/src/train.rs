@@ -1,0 +1,424 @@
+//! `pih train`: the misalignment models of a collection (paper V-C, V-D). The settled signatures
+//! are split (stratified by the signs of ex and ey, seeded) or cross-validated; the classifiers
+//! of the signs and the regressors of the size are fitted on the training rows and scored on the
+//! held-out ones; `model.json` holds the models, `metrics.json` the scores and how they were got.
+
+use std::path::Path;
+use std::time::Instant;
+
+use pih_learn::features::FeatureSet;
+use pih_learn::kernel::Rbf;
+use pih_learn::metrics;
+use pih_learn::scaling::Scaling;
+use pih_learn::search::SearchParams;
+use pih_learn::split::{Split, SplitParams};
+use pih_learn::{LearnError, MisalignmentModel, MisalignmentParams};
+use serde::Serialize;
+
+use crate::cli::{FeaturesName, ScalingName, TrainArgs};
+use crate::dataset;
+use crate::error::CliError;
+use crate::files;
+use crate::signatures::{self, RowCounts, TrainingData};
+
+/// Layout version of `metrics.json`.
+pub const SCHEMA_VERSION: u32 = 1;
+/// The model file inside a `pih train` folder; `pih insert --models DIR` reads it.
+pub const MODEL_FILE: &str = "model.json";
+/// The metrics file inside a `pih train` folder.
+pub const METRICS_FILE: &str = "metrics.json";
+
+impl FeaturesName {
+    /// The learning crate's feature set.
+    pub fn set(self) -> FeatureSet {
+        match self {
+            Self::Full => FeatureSet::Full,
+            Self::Reduced => FeatureSet::Reduced,
+        }
+    }
+}
+
+impl ScalingName {
+    /// The learning crate's scaling.
+    pub fn scaling(self) -> Scaling {
+        match self {
+            Self::Standard => Scaling::Standard,
+            Self::Robust => Scaling::Robust,
+        }
+    }
+}
+
+/// The test scores of the four models (on the held-out rows; means over folds for k-fold).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Scores {
+    /// Classifier of sign(ex): fraction right.
+    pub accuracy_x: f64,
+    /// Classifier of sign(ey): fraction right.
+    pub accuracy_y: f64,
+    /// Regressor of ex: root-mean-square error, mm.
+    pub rmse_x_mm: f64,
+    /// Regressor of ey: root-mean-square error, mm.
+    pub rmse_y_mm: f64,
+    /// Regressor of ex: fraction of predicted means on the right side of zero.
+    pub direction_accuracy_x: f64,
+    /// Regressor of ey: the same.
+    pub direction_accuracy_y: f64,
+}
+
+impl Scores {
+    fn as_array(&self) -> [f64; 6] {
+        [
+            self.accuracy_x,
+            self.accuracy_y,
+            self.rmse_x_mm,
+            self.rmse_y_mm,
+            self.direction_accuracy_x,
+            self.direction_accuracy_y,
+        ]
+    }
+
+    fn from_array(a: [f64; 6]) -> Self {
+        Scores {
+            accuracy_x: a[0],
+            accuracy_y: a[1],
+            rmse_x_mm: a[2],
+            rmse_y_mm: a[3],
+            direction_accuracy_x: a[4],
+            direction_accuracy_y: a[5],
+        }
+    }
+}
+
+/// How the rows were divided.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SplitReport {
+    /// `holdout` (one stratified train/test split) or `k_fold`.
+    pub kind: &'static str,
+    /// Held-out fraction (holdout only).
+    pub test_fraction: Option<f64>,
+    /// Number of folds (k-fold only).
+    pub folds: Option<u64>,
+    /// Stratified by the pair (ex > 0, ey > 0).
+    pub stratified_by: &'static str,
+    /// Seed of the shuffle.
+    pub seed: u64,
+    /// Training rows (holdout; for k-fold, of the first fold).
+    pub n_train: usize,
+    /// Test rows (holdout; for k-fold, of the first fold).
+    pub n_test: usize,
+}
+
+/// The fitted hyper-parameters of one model.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Hyper {
+    /// The kernel (σ_f² and ℓ in scaled input units).
+    pub kernel: Rbf,
+    /// σ_n² of a regressor, in standardised target units; null for a classifier.
+    pub noise_variance: Option<f64>,
+    /// The (approximate, for a classifier) log marginal likelihood at the optimum.
+    pub log_marginal_likelihood: f64,
+}
+
+/// `metrics.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Metrics {
+    /// Layout version, [`SCHEMA_VERSION`].
+    pub schema_version: u32,
+    /// Version of the program that wrote it.
+    pub program_version: &'static str,
+    /// The signature table trained on.
+    pub data: String,
+    /// Controller of the collection (from its meta.json; null for a table without one).
+    pub controller: Option<String>,
+    /// `full` or `reduced`.
+    pub features: FeatureSet,
+    /// Column names, in model input order.
+    pub feature_names: Vec<&'static str>,
+    /// Input scaling.
+    pub scaling: Scaling,
+    /// Rows used and left out.
+    pub rows: RowCounts,
+    /// The split.
+    pub split: SplitReport,
+    /// Test scores (k-fold: mean over folds).
+    #[serde(flatten)]
+    pub scores: Scores,
+    /// Standard deviation of the scores over folds (k-fold only).
+    pub scores_std: Option<Scores>,
+    /// Hyper-parameters of the models in model.json: classifier_x, classifier_y, regressor_x,
+    /// regressor_y.
+    pub hyper_parameters: [Hyper; 4],
+    /// Wall time of the fits and predictions, s.
+    pub fit_time_s: f64,
+}
+
+/// How `train` fits: the command's flags as the learning crate's parameters.
+pub fn params(
+    features: FeatureSet,
+    scaling: Scaling,
+    seed: u64,
+    restarts: u64,
+) -> MisalignmentParams {
+    let mut p = MisalignmentParams {
+        features,
+        ..MisalignmentParams::default()
+    };
+    let search = SearchParams {
+        n_restarts: restarts as usize,
+        seed,
+        ..SearchParams::default()
+    };
+    p.classifier.scaling = scaling;
+    p.classifier.search = search.clone();
+    p.regressor.scaling = scaling;
+    p.regressor.search = SearchParams {
+        // Different start points for the regressors: their surfaces are unrelated.
+        seed: seed.wrapping_add(1),
+        ..search
+    };
+    p
+}
+
+fn learn(path: &Path) -> impl Fn(LearnError) -> CliError + '_ {
+    move |e| CliError::input(path, format!("cannot fit the models: {e}"))
+}
+
+/// Fits on `split.train`, scores on `split.test`.
+pub fn fit_and_score(
+    data: &TrainingData,
+    p: &MisalignmentParams,
+    split: &Split,
+) -> Result<(MisalignmentModel, Scores), CliError> {
+    let err = learn(&data.path);
+    let pick = |v: &[f64], idx: &[usize]| idx.iter().map(|&i| v[i]).collect::<Vec<_>>();
+    let x_train = data.features.select_rows(&split.train);
+    let x_test = data.features.select_rows(&split.test);
+    let model = p.check().map_err(&err)?.fit(
+        &x_train,
+        &pick(&data.ex_m, &split.train),
+        &pick(&data.ey_m, &split.train),
+    );
+    let model = model.map_err(&err)?;
+    let pred = model.predict(&x_test).map_err(&err)?;
+    let truth = [pick(&data.ex_m, &split.test), pick(&data.ey_m, &split.test)];
+    let mut a = [0.0; 6];
+    for axis in 0..2 {
+        let sign: Vec<bool> = truth[axis].iter().map(|&e| e > 0.0).collect();
+        let label: Vec<bool> = pred.iter().map(|q| q.p_positive[axis] > 0.5).collect();
+        let mean_mm: Vec<f64> = pred.iter().map(|q| q.mean_m[axis] * 1e3).collect();
+        let truth_mm: Vec<f64> = truth[axis].iter().map(|e| e * 1e3).collect();
+        a[axis] = metrics::accuracy(&label, &sign).map_err(&err)?;
+        a[2 + axis] = metrics::rmse(&mean_mm, &truth_mm).map_err(&err)?;
+        a[4 + axis] = metrics::direction_accuracy(&mean_mm, &truth_mm).map_err(&err)?;
+    }
+    Ok((model, Scores::from_array(a)))
+}
+
+/// The stratum of each row: the signs of its misalignment.
+pub fn strata(data: &TrainingData) -> Vec<(bool, bool)> {
+    data.ex_m
+        .iter()
+        .zip(&data.ey_m)
+        .map(|(&x, &y)| (x > 0.0, y > 0.0))
+        .collect()
+}
+
+/// What `pih train` produces, before it is written.
+pub struct Trained {
+    /// The models (fitted on the training rows; on all rows for k-fold).
+    pub model: MisalignmentModel,
+    /// Their scores and provenance.
+    pub metrics: Metrics,
+}
+
+/// Trains on the collection in `data_dir` (the library side of `pih train`, also used by
+/// `pih reproduce`).
+pub fn train(
+    data_dir: &Path,
+    features: FeatureSet,
+    scaling: Scaling,
+    test_fraction: f64,
+    folds: Option<u64>,
+    seed: u64,
+    restarts: u64,
+) -> Result<Trained, CliError> {
+    let data = signatures::read_training(data_dir, features)?;
+    let controller = if data_dir.join(dataset::META_FILE).exists() {
+        Some(dataset::read_meta(data_dir)?.run.controller)
+    } else {
+        None
+    };
+    let p = params(features, scaling, seed, restarts);
+    let strata = strata(&data);
+    let err = learn(&data.path);
+    let started = Instant::now();
+    let (model, scores, scores_std, split) = match folds {
+        None => {
+            let split = SplitParams {
+                test_fraction,
+                seed,
+            }
+            .split(&strata)
+            .map_err(&err)?;
+            let (model, scores) = fit_and_score(&data, &p, &split)?;
+            let report = SplitReport {
+                kind: "holdout",
+                test_fraction: Some(test_fraction),
+                folds: None,
+                stratified_by: "sign(ex), sign(ey)",
+                seed,
+                n_train: split.train.len(),
+                n_test: split.test.len(),
+            };
+            (model, scores, None, report)
+        }
+        Some(k) => {
+            let splits = pih_learn::split::KFoldParams {
+                k: k as usize,
+                seed,
+            }
+            .folds(&strata)
+            .map_err(&err)?;
+            let mut all = Vec::with_capacity(splits.len());
+            for s in &splits {
+                all.push(fit_and_score(&data, &p, s)?.1.as_array());
+            }
+            let n = all.len() as f64;
+            let mean: [f64; 6] = std::array::from_fn(|j| all.iter().map(|a| a[j]).sum::<f64>() / n);
+            let std: [f64; 6] = std::array::from_fn(|j| {
+                (all.iter().map(|a| (a[j] - mean[j]).powi(2)).sum::<f64>() / n).sqrt()
+            });
+            let model = p
+                .check()
+                .map_err(&err)?
+                .fit(&data.features, &data.ex_m, &data.ey_m)
+                .map_err(&err)?;
+            let report = SplitReport {
+                kind: "k_fold",
+                test_fraction: None,
+                folds: Some(k),
+                stratified_by: "sign(ex), sign(ey)",
+                seed,
+                n_train: splits[0].train.len(),
+                n_test: splits[0].test.len(),
+            };
+            (
+                model,
+                Scores::from_array(mean),
+                Some(Scores::from_array(std)),
+                report,
+            )
+        }
+    };
+    let fit_time_s = started.elapsed().as_secs_f64();
+    let hyper = |axis: usize, classifier: bool| {
+        if classifier {
+            let m = model.classifier(axis);
+            Hyper {
+                kernel: m.kernel().clone(),
+                noise_variance: None,
+                log_marginal_likelihood: m.log_marginal_likelihood(),
+            }
+        } else {
+            let m = model.regressor(axis);
+            Hyper {
+                kernel: m.kernel().clone(),
+                noise_variance: Some(m.noise_variance()),
+                log_marginal_likelihood: m.log_marginal_likelihood(),
+            }
+        }
+    };
+    let metrics = Metrics {
+        schema_version: SCHEMA_VERSION,
+        program_version: env!("CARGO_PKG_VERSION"),
+        data: data.path.display().to_string(),
+        controller,
+        features,
+        feature_names: features.columns().to_vec(),
+        scaling,
+        rows: data.counts,
+        split,
+        scores,
+        scores_std,
+        hyper_parameters: [
+            hyper(0, true),
+            hyper(1, true),
+            hyper(0, false),
+            hyper(1, false),
+        ],
+        fit_time_s,
+    };
+    Ok(Trained { model, metrics })
+}
+
+/// Writes model.json and metrics.json into `out`.
+pub fn write(out: &Path, trained: &Trained) -> Result<(), CliError> {
+    files::create_dir(out)?;
+    files::write_json(&out.join(MODEL_FILE), &trained.model)?;
+    files::write_json(&out.join(METRICS_FILE), &trained.metrics)
+}
+
+/// Runs `pih train`.
+pub fn run(args: &TrainArgs) -> Result<String, CliError> {
+    if !(args.test_fraction > 0.0 && args.test_fraction < 1.0) {
+        return Err(CliError::Usage {
+            flag: "--test-fraction",
+            value: args.test_fraction.to_string(),
+            allowed: "a fraction in (0, 1), e.g. 0.3",
+        });
+    }
+    let trained = train(
+        &args.data,
+        args.features.set(),
+        args.scaling.scaling(),
+        args.test_fraction,
+        args.folds,
+        args.seed,
+        args.restarts,
+    )?;
+    write(&args.out, &trained)?;
+    Ok(summary(&trained.metrics, &args.out))
+}
+
+fn summary(m: &Metrics, out: &Path) -> String {
+    let s = &m.scores;
+    let rows = &m.rows;
+    format!(
+        "{} rows: {} used, {} inserted and {} unconverged left out ({} incomplete)\n\
+         {} split: {} train, {} test\n\
+         accuracy x {:.3}, y {:.3}; rmse x {:.3} mm, y {:.3} mm; direction accuracy x {:.3}, y {:.3}\n\
+         fit {:.1} s; wrote {}\n",
+        rows.rows,
+        rows.used,
+        rows.excluded_inserted,
+        rows.excluded_unconverged,
+        rows.excluded_incomplete,
+        m.split.kind,
+        m.split.n_train,
+        m.split.n_test,
+        s.accuracy_x,
+        s.accuracy_y,
+        s.rmse_x_mm,
+        s.rmse_y_mm,
+        s.direction_accuracy_x,
+        s.direction_accuracy_y,
+        m.fit_time_s,
+        out.join(MODEL_FILE).display(),
+    )
+}
+
+/// Reads a model file written by `pih train`: a missing, corrupt or other-version file is an
+/// input error naming it.
+pub fn read_model(path: &Path) -> Result<MisalignmentModel, CliError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| CliError::input(path, format!("cannot read the model file: {e}")))?;
+    serde_json::from_str(&text).map_err(|e| {
+        CliError::input(
+            path,
+            format!(
+                "not a model file of this program (pih train writes schema_version {}): {e}",
+                pih_learn::misalignment::SCHEMA_VERSION
+            ),
+        )
+    })
+}
