@@ -15,13 +15,10 @@
 //! when to stop. [`Attempt::step`] is allocation-free.
 
 use nalgebra::{Vector2, Vector3, Vector6};
-use pih_control::{
-    AnyController, ControlInput, Controller, ControllerKind, Tare, WindowAccumulator,
-    WrenchCompensation,
-};
+use pih_control::{AnyController, ControlInput, Controller, ControllerKind, WrenchCompensation};
 
 use crate::config::TestBedConfig;
-use crate::episode::{Sample, Scenario};
+use crate::episode::{Prepared, Sample, Scenario, prepare};
 use crate::error::SimError;
 use crate::fixture::HolePlate;
 use crate::testbed::TestBed;
@@ -56,36 +53,17 @@ impl Attempt {
         scenario: &Scenario,
         seed: u64,
     ) -> Result<Self, SimError> {
-        cfg.validate()?;
-        let start_xy = scenario.hole + scenario.misalignment;
-        let start = Vector6::new(
-            start_xy.x,
-            start_xy.y,
-            cfg.trajectory.start_height,
-            0.0,
-            0.0,
-            0.0,
-        );
-        let mut bed = TestBed::new(cfg, HolePlate::new(&cfg.hole, scenario.hole), &start, seed)?;
+        let Prepared {
+            bed,
+            controller,
+            compensation,
+            start,
+            reading,
+            tare_steps,
+            tare_noise,
+        } = prepare(cfg, kind, scenario, seed)?;
         let dt = cfg.timing.dt;
-        let mut tare = Tare::with_tool(cfg.sensor.tool)?;
-        let tare_steps = (cfg.trajectory.tare_time / dt).round() as u64;
-        let mut reading = bed.step(&start);
-        let mut noise = [WindowAccumulator::default(); 6];
-        for _ in 0..tare_steps {
-            tare.add(&reading, &bed.state().orientation.to_rotation_matrix());
-            for (acc, x) in noise.iter_mut().zip(reading.iter()) {
-                acc.push(*x);
-            }
-            reading = bed.step(&start);
-        }
-        let tare_noise = Vector6::from_fn(|i, _| 0.5 * noise[i].stats(0).two_sigma);
-        let compensation = WrenchCompensation::from_tare(&tare).unwrap_or(WrenchCompensation {
-            tool: cfg.sensor.tool,
-            bias: Vector6::zeros(),
-        });
-        let mut controller = kind.build()?;
-        controller.reset(start);
+        let start_xy = scenario.hole + scenario.misalignment;
         Ok(Self {
             bed,
             controller,

@@ -115,36 +115,16 @@ impl Episode {
         scenario: &Scenario,
         seed: u64,
     ) -> Result<Self, SimError> {
-        cfg.validate()?;
-        let start_xy = scenario.hole + scenario.misalignment;
-        let start = Vector6::new(
-            start_xy.x,
-            start_xy.y,
-            cfg.trajectory.start_height,
-            0.0,
-            0.0,
-            0.0,
-        );
-        let mut bed = TestBed::new(cfg, HolePlate::new(&cfg.hole, scenario.hole), &start, seed)?;
+        let Prepared {
+            bed,
+            controller,
+            compensation,
+            start,
+            reading,
+            tare_steps,
+            tare_noise,
+        } = prepare(cfg, kind, scenario, seed)?;
         let dt = cfg.timing.dt;
-        let mut tare = Tare::with_tool(cfg.sensor.tool)?;
-        let tare_steps = (cfg.trajectory.tare_time / dt).round() as u64;
-        let mut reading = bed.step(&start);
-        let mut noise = [WindowAccumulator::default(); 6];
-        for _ in 0..tare_steps {
-            tare.add(&reading, &bed.state().orientation.to_rotation_matrix());
-            for (acc, x) in noise.iter_mut().zip(reading.iter()) {
-                acc.push(*x);
-            }
-            reading = bed.step(&start);
-        }
-        let tare_noise = Vector6::from_fn(|i, _| 0.5 * noise[i].stats(0).two_sigma);
-        let compensation = WrenchCompensation::from_tare(&tare).unwrap_or(WrenchCompensation {
-            tool: cfg.sensor.tool,
-            bias: Vector6::zeros(),
-        });
-        let mut controller = kind.build()?;
-        controller.reset(start);
         let window_len = ((STEADY_WINDOW / dt).round() as usize).max(1);
         Ok(Self {
             bed,
@@ -279,4 +259,69 @@ pub fn run_episode(
     observe: impl FnMut(&Sample) -> Flow,
 ) -> Result<Outcome, SimError> {
     Ok(Episode::new(cfg, kind, scenario, seed)?.run(observe))
+}
+
+/// The test bed and controller of an attempt after the tare: what [`Episode`] and
+/// [`crate::attempt::Attempt`] both start from, so that the two give the same samples.
+pub(crate) struct Prepared {
+    pub(crate) bed: TestBed<HolePlate>,
+    pub(crate) controller: AnyController,
+    pub(crate) compensation: WrenchCompensation,
+    /// The start pose (W; m, rad): above the hole by the misalignment, at the start height.
+    pub(crate) start: Vector6<f64>,
+    /// The last reading of the tare, the first the controller sees.
+    pub(crate) reading: Vector6<f64>,
+    pub(crate) tare_steps: u64,
+    /// Standard deviation of each wrench component at rest, in the sensor's units.
+    pub(crate) tare_noise: Vector6<f64>,
+}
+
+/// Sets up the test bed for `scenario`, holds the peg still at the start pose while the sensor
+/// is tared (its bias, the tool's weight and its noise estimated, as a real cell does), and
+/// readies `kind` there.
+pub(crate) fn prepare(
+    cfg: &TestBedConfig,
+    kind: &ControllerKind,
+    scenario: &Scenario,
+    seed: u64,
+) -> Result<Prepared, SimError> {
+    cfg.validate()?;
+    let start_xy = scenario.hole + scenario.misalignment;
+    let start = Vector6::new(
+        start_xy.x,
+        start_xy.y,
+        cfg.trajectory.start_height,
+        0.0,
+        0.0,
+        0.0,
+    );
+    let mut bed = TestBed::new(cfg, HolePlate::new(&cfg.hole, scenario.hole), &start, seed)?;
+    let dt = cfg.timing.dt;
+    let mut tare = Tare::with_tool(cfg.sensor.tool)?;
+    let tare_steps = (cfg.trajectory.tare_time / dt).round() as u64;
+    let mut reading = bed.step(&start);
+    let mut noise = [WindowAccumulator::default(); 6];
+    for _ in 0..tare_steps {
+        tare.add(&reading, &bed.state().orientation.to_rotation_matrix());
+        for (acc, x) in noise.iter_mut().zip(reading.iter()) {
+            acc.push(*x);
+        }
+        reading = bed.step(&start);
+    }
+    let tare_noise = Vector6::from_fn(|i, _| 0.5 * noise[i].stats(0).two_sigma);
+    let compensation = WrenchCompensation::from_tare(&tare).unwrap_or(WrenchCompensation {
+        tool: cfg.sensor.tool,
+        bias: Vector6::zeros(),
+    });
+    let mut controller = kind.build()?;
+    controller.reset(start);
+    Ok(Prepared {
+        bed,
+        controller,
+        compensation,
+        start,
+        reading,
+        tare_steps,
+        tare_noise,
+    })
 }
