@@ -150,7 +150,7 @@ pub fn run(args: &ReproduceArgs) -> Result<String, CliError> {
     let config = input::load_config(args.config.as_deref())?;
     let mut figures: Vec<(&'static str, FigureRef)> = Vec::new();
     let mut outputs = BTreeMap::new();
-    let mut stages = Stages::new(9);
+    let mut stages = Stages::new(10);
 
     // Figure 4.
     let compare = dir.join("compare");
@@ -325,48 +325,29 @@ pub fn run(args: &ReproduceArgs) -> Result<String, CliError> {
 
     // Insertion.
     let mut insertion = Vec::new();
-    stages.run(format!("insertion: {} trials per controller and policy", sizes.trials), || {
-        for c in CONTROLLERS {
-            for policy in [insert::PolicyName::Classifier, insert::PolicyName::Regression] {
-                let pname = if policy == insert::PolicyName::Classifier { "classifier" } else { "regression" };
-                let out = dir.join("insert").join(format!("{}-{pname}", c.as_str()));
-                insert::run(&insert::InsertArgs {
-                    controller: c,
-                    policy,
-                    trials: sizes.trials,
-                    models: dir.join("models").join(c.as_str()),
-                    estimator: insert::EstimatorName::Vision,
-                    vision_model: Some(segmenter.clone()),
-                    sigma_mm: insert::DEFAULT_SIGMA_MM,
-                    bias_mm: "0,0".into(),
-                    move_mode: insert::MoveName::Lift,
-                    seed: args.seed,
-                    config: args.config.clone(),
-                    policy_config: None,
-                    threads: args.threads,
-                    out: out.clone(),
-                })?;
-                let r: pih_insert::InsertReport = serde_json::from_value(read_json(&out.join("insert.json"))?)
-                    .map_err(|e| CliError::input(&out.join("insert.json"), e.to_string()))?;
-                insertion.push(InsertionSummary::from(&r));
-                figures.push((
-                    "insertion",
-                    figure(
-                        dir,
-                        out.join("paths.png"),
-                        "correction paths",
-                        format!(
-                            "Corrective paths in the hole frame, {} controller, {pname} policy, {} trials",
-                            c.as_str(),
-                            sizes.trials
-                        ),
-                    ),
-                ));
-                outputs.insert(format!("insert_{}_{pname}", c.as_str()), rel(dir, &out));
+    stages.run(
+        format!(
+            "insertion: {} trials per controller, policy and estimator",
+            sizes.trials
+        ),
+        || {
+            for estimator in [insert::EstimatorName::Vision, insert::EstimatorName::Noisy] {
+                for c in CONTROLLERS {
+                    for policy in [
+                        insert::PolicyName::Classifier,
+                        insert::PolicyName::Regression,
+                    ] {
+                        let (summary, fig, name) =
+                            insertion_run(dir, &segmenter, c, policy, estimator, &sizes, args)?;
+                        insertion.push(summary);
+                        figures.push(("insertion", fig));
+                        outputs.insert(format!("insert_{name}"), format!("insert/{name}"));
+                    }
+                }
             }
-        }
-        Ok(())
-    })?;
+            Ok(())
+        },
+    )?;
 
     let results = Results {
         schema_version: crate::results::SCHEMA_VERSION,
@@ -410,6 +391,61 @@ pub fn run(args: &ReproduceArgs) -> Result<String, CliError> {
     timings.insert("total".into(), wall);
     files::write_json(&dir.join("timings.json"), &timings)?;
     Ok(summary(&results, dir, wall))
+}
+
+/// One `pih insert` run: the vision estimator (the default), or the noisy one (σ = 1 mm) that
+/// isolates the force policy from vision.
+fn insertion_run(
+    dir: &Path,
+    segmenter: &Path,
+    c: CollectController,
+    policy: insert::PolicyName,
+    estimator: insert::EstimatorName,
+    sizes: &Sizes,
+    args: &ReproduceArgs,
+) -> Result<(InsertionSummary, FigureRef, String), CliError> {
+    let pname = match policy {
+        insert::PolicyName::Classifier => "classifier",
+        insert::PolicyName::Regression => "regression",
+    };
+    let ename = match estimator {
+        insert::EstimatorName::Vision => "vision",
+        insert::EstimatorName::Hough => "hough",
+        insert::EstimatorName::Noisy => "noisy",
+    };
+    let name = format!("{}-{pname}-{ename}", c.as_str());
+    let out = dir.join("insert").join(&name);
+    insert::run(&insert::InsertArgs {
+        controller: c,
+        policy,
+        trials: sizes.trials,
+        models: dir.join("models").join(c.as_str()),
+        estimator,
+        vision_model: Some(segmenter.to_path_buf()),
+        sigma_mm: insert::DEFAULT_SIGMA_MM,
+        bias_mm: "0,0".into(),
+        move_mode: insert::MoveName::Lift,
+        seed: args.seed,
+        config: args.config.clone(),
+        policy_config: None,
+        threads: args.threads,
+        out: out.clone(),
+    })?;
+    let path = out.join("insert.json");
+    let r: pih_insert::InsertReport = serde_json::from_value(read_json(&path)?)
+        .map_err(|e| CliError::input(&path, e.to_string()))?;
+    let fig = figure(
+        dir,
+        out.join("paths.png"),
+        "correction paths",
+        format!(
+            "Corrective paths in the hole frame, {} controller, {pname} policy, estimator {}, {} trials",
+            c.as_str(),
+            r.estimator,
+            sizes.trials
+        ),
+    );
+    Ok((InsertionSummary::from(&r), fig, name))
 }
 
 fn vision_stage(

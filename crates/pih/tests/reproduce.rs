@@ -97,10 +97,19 @@ fn quick_reproduction_writes_results_and_a_report_that_renders() {
         );
     }
     assert_eq!(r["learning"].as_array().unwrap().len(), 4);
-    assert_eq!(r["insertion"].as_array().unwrap().len(), 4);
-    for i in r["insertion"].as_array().unwrap() {
-        assert!(i["estimator"].as_str().unwrap().contains("vision"), "{i}");
-    }
+    // Both controllers and policies, with the camera and with the isolating noisy estimator.
+    let runs = r["insertion"].as_array().unwrap();
+    assert_eq!(runs.len(), 8);
+    let named = |e: &str| {
+        runs.iter()
+            .filter(|i| i["estimator"].as_str().unwrap().starts_with(e))
+            .count()
+    };
+    assert_eq!(
+        (named("vision(learned)"), named("noisy(sigma=1mm)")),
+        (4, 4),
+        "{runs:?}"
+    );
     for set in ["normal", "hard"] {
         for m in ["learned", "hough"] {
             assert!(
