@@ -319,10 +319,13 @@ pub fn run(args: &InsertArgs) -> Result<String, CliError> {
             area: &params.area,
         },
     )?;
-    let clearance_mm = (params.config.hole.radius - params.config.peg.radius) * 1e3;
+    let (hole, peg) = (&params.config.hole, &params.config.peg);
+    let clearance_mm = (hole.radius - peg.radius) * 1e3;
+    let guide_mm = clearance_mm + (hole.chamfer + peg.chamfer) * 1e3;
     crate::insert_plot::paths(
         &report,
         clearance_mm,
+        guide_mm,
         &args.out.join("paths.png"),
         &args.out.join("paths.svg"),
     )?;

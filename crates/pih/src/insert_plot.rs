@@ -27,6 +27,8 @@ fn outcome_color(o: TrialOutcome) -> RGBColor {
 struct PathsFigure<'a> {
     report: &'a InsertReport,
     clearance_mm: f64,
+    /// Clearance plus the chamfers: the misalignment the chamfers can still guide into the hole.
+    guide_mm: f64,
     title: String,
 }
 
@@ -48,7 +50,7 @@ impl Figure for PathsFigure<'_> {
             .iter()
             .flat_map(|r| r.path_mm.iter())
             .flat_map(|p| [p[0], p[1]])
-            .chain([-self.clearance_mm, self.clearance_mm]);
+            .chain([-self.guide_mm, self.guide_mm]);
         // One range for both axes, so that the circle stays round.
         let r = span(pts, 0.05);
         let mut chart = ChartBuilder::on(&body)
@@ -64,17 +66,33 @@ impl Figure for PathsFigure<'_> {
             .axis_desc_style((FONT, 22))
             .light_line_style(RGBColor(235, 235, 235))
             .draw()?;
+        let circle = |c: f64| -> Vec<(f64, f64)> {
+            (0..=200)
+                .map(|i| {
+                    let a = i as f64 / 200.0 * std::f64::consts::TAU;
+                    (c * a.cos(), c * a.sin())
+                })
+                .collect()
+        };
         let c = self.clearance_mm;
-        let circle: Vec<(f64, f64)> = (0..=200)
-            .map(|i| {
-                let a = i as f64 / 200.0 * std::f64::consts::TAU;
-                (c * a.cos(), c * a.sin())
-            })
-            .collect();
         chart
-            .draw_series(LineSeries::new(circle, BLACK.stroke_width(line_width + 1)))?
+            .draw_series(LineSeries::new(
+                circle(c),
+                BLACK.stroke_width(line_width + 1),
+            ))?
             .label(format!("clearance ({c:.2} mm)"))
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 30, y)], BLACK.stroke_width(3)));
+        let g = self.guide_mm;
+        let grey = RGBColor(150, 150, 150);
+        chart
+            .draw_series(LineSeries::new(
+                circle(g),
+                grey.stroke_width(line_width + 1),
+            ))?
+            .label(format!("clearance + chamfers ({g:.2} mm)"))
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 30, y)], grey.stroke_width(3))
+            });
         for outcome in TrialOutcome::ALL {
             let color = outcome_color(outcome);
             let trials: Vec<_> = self
@@ -116,10 +134,12 @@ impl Figure for PathsFigure<'_> {
     }
 }
 
-/// Draws the paths of `report`'s trials into `png` and `svg`.
+/// Draws the paths of `report`'s trials into `png` and `svg`, with the radial clearance
+/// `clearance_mm` and the radius the chamfers still guide in, `guide_mm` (both mm, about the hole).
 pub fn paths(
     report: &InsertReport,
     clearance_mm: f64,
+    guide_mm: f64,
     png: &Path,
     svg: &Path,
 ) -> Result<(), CliError> {
@@ -131,6 +151,7 @@ pub fn paths(
         &PathsFigure {
             report,
             clearance_mm,
+            guide_mm,
             title,
         },
         png,
