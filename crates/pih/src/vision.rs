@@ -217,7 +217,8 @@ fn run_err(path: &Path, e: &VisionError) -> CliError {
 }
 
 fn bar(total: u64, what: &'static str) -> ProgressBar {
-    let bar = ProgressBar::new(total);
+    // Attached to the process's bars, so that `pih reproduce` draws it below its stage bar.
+    let bar = crate::progress::attach(ProgressBar::new(total));
     let template =
         format!("{{pos}}/{{len}} {what}  {{per_sec}}  ETA {{eta}}  [{{wide_bar}}] {{msg}}");
     let style = ProgressStyle::with_template(&template)
