@@ -1,4 +1,5 @@
-//! A control cycle must not touch the heap: allocation can block in a real-time loop.
+//! A control cycle must not touch the heap: allocation can block in a real-time loop. That
+//! covers the controllers and the force-limit monitor that runs beside them.
 //!
 //! A counting global allocator tallies allocations per thread, so the test harness's own
 //! threads cannot disturb the count.
@@ -8,8 +9,8 @@ use std::cell::Cell;
 use std::hint::black_box;
 
 use pih_control::{
-    ControlInput, Controller, ControllerKind, LinearAccommodationParams,
-    NonlinearAccommodationParams, StepStatus, Vector6,
+    ControlInput, Controller, ControllerKind, ForceLimit, ForceLimitParams,
+    LinearAccommodationParams, NonlinearAccommodationParams, StepStatus, Vector6,
 };
 
 thread_local! {
@@ -98,4 +99,25 @@ fn ten_thousand_steps_allocate_nothing() {
         assert_eq!(during, 0, "{} allocated {during} times", kind.name());
         assert_eq!(held, 10, "{}", kind.name());
     }
+}
+
+/// The force-limit monitor checks every reading, safe or not, finite or not.
+#[test]
+fn checking_readings_does_not_allocate() {
+    let mut monitor = ForceLimit::new(ForceLimitParams { max_force: 20.0 }).unwrap();
+    let readings = [
+        Vector6::new(0.1, -0.2, 11.8, 0.01, 0.0, 0.0),
+        Vector6::new(0.0, 0.0, 25.0, 0.0, 0.0, 0.0),
+        Vector6::new(f64::NAN, 0.0, 1.0, 0.0, 0.0, 0.0),
+        Vector6::new(0.0, f64::INFINITY, 1.0, 0.0, 0.0, 0.0),
+    ];
+    let before = allocations();
+    let mut violations = 0;
+    for k in 0..100_000 {
+        let r = black_box(readings[k % readings.len()]);
+        violations += usize::from(monitor.check(&r).is_violation());
+    }
+    black_box(monitor.peak());
+    assert_eq!(allocations(), before);
+    assert_eq!(violations, 75_000);
 }

@@ -94,24 +94,7 @@ impl Attempt {
             reference_increment: self.increment,
             wrench: wrench_w,
         });
-        let mut command = out.command;
-        let mut reference = self.reference;
-        for i in 0..3 {
-            command[i] += self.offset[i];
-            reference[i] += self.offset[i];
-        }
-        self.reading = self.bed.step(&command);
-        let sample = Sample {
-            k: self.k,
-            t: self.k as f64 * self.dt,
-            reference,
-            command,
-            pose: self.bed.pose(),
-            wrench: wrench_s,
-            status: out.status,
-        };
-        self.k += 1;
-        sample
+        self.send(out.command, wrench_s, out.status)
     }
 
     /// One control cycle with the accommodation controller frozen (a retreat after an abort, in
@@ -121,7 +104,18 @@ impl Attempt {
         self.offset += offset_increment;
         let rot = self.bed.state().orientation.to_rotation_matrix();
         let wrench_s = self.compensation.compensate(&self.reading, &rot);
-        let mut command = self.controller.command();
+        let command = self.controller.command();
+        self.send(command, wrench_s, pih_control::StepStatus::Nominal)
+    }
+
+    /// Adds the offset to `command` (and to the reference reported), sends it to the robot, and
+    /// reports the cycle whose compensated reading was `wrench_s`.
+    fn send(
+        &mut self,
+        mut command: Vector6<f64>,
+        wrench_s: Vector6<f64>,
+        status: pih_control::StepStatus,
+    ) -> Sample {
         let mut reference = self.reference;
         for i in 0..3 {
             command[i] += self.offset[i];
@@ -135,7 +129,7 @@ impl Attempt {
             command,
             pose: self.bed.pose(),
             wrench: wrench_s,
-            status: pih_control::StepStatus::Nominal,
+            status,
         };
         self.k += 1;
         sample
