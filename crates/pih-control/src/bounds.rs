@@ -70,6 +70,21 @@ pub fn impact_force(speed: f64, mass: f64, contact_stiffness: f64) -> f64 {
     speed * (mass * contact_stiffness).sqrt()
 }
 
+/// Largest jump of the linear controller's command in one cycle (m) that sensor noise bounded
+/// by `noise` (N) can cause: the command moves each cycle by K_a times the discounted force sum,
+/// whose noise part is at most `noise`·Σγ^i = `noise`/(1−γ).
+pub fn linear_noise_step(gain: f64, gamma: f64, noise: f64) -> f64 {
+    gain * noise / (1.0 - gamma)
+}
+
+/// Peak extra force (N) that a command step `step` (m) of one cycle `dt` (s) puts on a body held
+/// by its contact: the robot's spring and damper forces of the step, k·Δ + c·Δ/dt (the damper
+/// sees the step as a commanded velocity Δ/dt), doubled, as a load applied suddenly to a mass
+/// on a spring peaks at twice its static value.
+pub fn command_step_force(step: f64, stiffness: f64, damping: f64, dt: f64) -> f64 {
+    2.0 * (stiffness + damping / dt) * step
+}
+
 /// The loop the theory models, along the approach axis.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LoopModel {
@@ -154,6 +169,16 @@ impl LoopModel {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn noise_kicks_follow_the_discounted_sum_and_the_robots_spring_and_damper() {
+        // 1 N of noise, K_a = 1e-6 m/N, γ = 0.5: the sum's noise part is at most 2 N, a 2 µm step.
+        let step = linear_noise_step(1e-6, 0.5, 1.0);
+        assert!((step - 2e-6).abs() < 1e-18);
+        // k = 1000 N/m, c = 7 N·s/m over 3.5 ms: (1000 + 2000)·2 µm = 6 mN, doubled.
+        let f = command_step_force(step, 1000.0, 7.0, 0.0035);
+        assert!((f - 0.012).abs() < 1e-12, "{f}");
+    }
 
     #[test]
     fn without_delay_the_linear_bound_is_the_closed_form() {

@@ -6,17 +6,26 @@
 //! Episodes run in parallel; each one's result depends on the seed and its index only, and each
 //! is written to its own file, so the files are the same for any thread count, shard split or
 //! interruption.
+//!
+//! On a real cell ([`collect_on`]) the episodes run one after another in one session: before
+//! each, the peg is moved up, across to its planned misalignment from the taught hole and down to
+//! the start height ([`crate::cell::reposition`]); a stopped collection resumes like a simulated
+//! one, keeping every episode it finished.
 
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use pih_control::{Accommodation, SignatureParams, record_signature};
+use nalgebra::Vector3;
+use pih_control::{
+    Accommodation, Cell, Episode, SignatureParams, ToolLoad, TrajectoryParams, record_signature,
+};
 use pih_core::params::ensure;
 use pih_core::{InvalidParameter, Valid, Validate, files};
 use pih_sim::{TestBedConfig, controller, start_episode};
 use rayon::prelude::*;
 
+use crate::cell::{CellChoice, RealSetup, reposition};
 use crate::error::LabError;
 use crate::formats::folder::{self, Meta, RunIdentity, Shard};
 use crate::formats::trace::{self, COLUMNS, TraceHeader};
@@ -96,14 +105,30 @@ pub struct CollectReport {
     pub dir: PathBuf,
 }
 
-/// Runs (or continues) the collection `params` in the folder `out`.
+/// Runs (or continues) the collection `params` on the simulated test bed in the folder `out`.
 pub fn collect(
     params: &Valid<CollectParams>,
     out: &Path,
     progress: &dyn Progress,
 ) -> Result<CollectReport, LabError> {
+    collect_on(params, &CellChoice::Simulated, out, progress)
+}
+
+/// Runs (or continues) the collection `params` on `cell` in the folder `out`. On a real cell the
+/// control period is the robot's cycle ([`RealSetup::config`]) and the run's identity names the
+/// cell, so a collection is never continued on another one.
+pub fn collect_on(
+    params: &Valid<CollectParams>,
+    cell: &CellChoice,
+    out: &Path,
+    progress: &dyn Progress,
+) -> Result<CollectReport, LabError> {
     let started = Instant::now();
-    let config = &params.config;
+    let (config, cell_name) = match cell {
+        CellChoice::Simulated => (params.config, None),
+        CellChoice::Real(setup) => (setup.config(&params.config)?, Some(setup.name())),
+    };
+    let config = &config;
     let signature = SignatureParams {
         stop_at_convergence: !params.full,
         ..Default::default()
@@ -122,6 +147,7 @@ pub fn collect(
         signature,
         config_units: "SI".into(),
         config: **config,
+        cell: cell_name,
     };
     let pool = thread_pool(params.threads)?;
     let dir = out;
@@ -161,15 +187,18 @@ pub fn collect(
         controller: params.controller,
         signature: &signature_checked,
     };
-    let ran: Result<Vec<TraceHeader>, LabError> = pool.install(|| {
-        todo.par_iter()
-            .map(|&i| {
-                let header = attempt.run(i);
-                task.advance(1);
-                header
-            })
-            .collect()
-    });
+    let ran: Result<Vec<TraceHeader>, LabError> = match cell {
+        CellChoice::Simulated => pool.install(|| {
+            todo.par_iter()
+                .map(|&i| {
+                    let header = attempt.run(i);
+                    task.advance(1);
+                    header
+                })
+                .collect()
+        }),
+        CellChoice::Real(setup) => attempt.run_on_real_cell(setup, &todo, &mut || task.advance(1)),
+    };
     drop(task);
     let ran = ran?;
     let run_time_s = run_started.elapsed().as_secs_f64();
@@ -207,21 +236,80 @@ struct Attempt<'a> {
 }
 
 impl Attempt<'_> {
-    /// Runs episode `i` and writes its trace; returns its header.
+    /// Runs episode `i` on the simulated test bed and writes its trace; returns its header.
     fn run(&self, i: u64) -> Result<TraceHeader, LabError> {
-        let (dir, identity, cfg, signature) =
-            (self.dir, self.identity, self.config, self.signature);
+        let cfg = self.config;
         let name = self.controller.controller();
-        let plan = identity.plan(i);
-        // Room for a full attempt up front (capped: a very long configured attempt grows instead).
-        let mut rows: Vec<[f32; 6]> = Vec::with_capacity(cfg.control_steps().min(1 << 20));
-        let mut t0 = None;
+        let plan = self.identity.plan(i);
         let episode = start_episode(cfg, controller(cfg, name), &plan.scenario, plan.sensor_seed)
             .map_err(|e| LabError::Episode {
             index: i,
             source: e.into(),
         })?;
+        Ok(self.record(i, episode)?.0)
+    }
+
+    /// Runs the episodes `todo` in order in one session on the real cell of `setup`, moving the
+    /// peg to each one's start first; returns their headers. An error ends the session (END to
+    /// the robot); the episodes finished before it are on disk.
+    fn run_on_real_cell(
+        &self,
+        setup: &RealSetup,
+        todo: &[u64],
+        done: &mut dyn FnMut(),
+    ) -> Result<Vec<TraceHeader>, LabError> {
+        let cfg = self.config;
+        let trajectory: Valid<TrajectoryParams> = cfg.part();
+        let tool: Valid<ToolLoad> = cfg.part();
+        let safety = setup.safety(cfg)?;
+        let mut cell = setup.connect()?;
+        let name = self.controller.controller();
+        let mut headers = Vec::with_capacity(todo.len());
+        // The last command in force: the arm may lag it (its compliance), and the cell measures
+        // steps from it.
+        let mut last_command = None;
+        for &i in todo {
+            let e = self.identity.plan(i).scenario.misalignment;
+            let start = Vector3::new(e.x, e.y, cfg.trajectory.start_height);
+            let episode_error = |e: pih_control::CellError| LabError::Episode {
+                index: i,
+                source: e.into(),
+            };
+            let speed = cfg.safety.retract_speed;
+            reposition(&mut cell, last_command, start, speed, safety.max_step)
+                .map_err(episode_error)?;
+            let episode = Episode::start(
+                &mut cell,
+                controller(cfg, name),
+                &trajectory,
+                &tool,
+                &safety,
+            )
+            .map_err(episode_error)?;
+            let (header, command) = self.record(i, episode)?;
+            headers.push(header);
+            last_command = command;
+            done();
+        }
+        Ok(headers)
+    }
+
+    /// Runs `episode`, the attempt of episode `i`, and writes its trace; returns its header and
+    /// its last command (W).
+    fn record<C: Cell>(
+        &self,
+        i: u64,
+        episode: Episode<C>,
+    ) -> Result<(TraceHeader, Option<pih_control::Vector6>), LabError> {
+        let (dir, identity, cfg, signature) =
+            (self.dir, self.identity, self.config, self.signature);
+        let plan = identity.plan(i);
+        // Room for a full attempt up front (capped: a very long configured attempt grows instead).
+        let mut rows: Vec<[f32; 6]> = Vec::with_capacity(cfg.control_steps().min(1 << 20));
+        let mut t0 = None;
+        let mut last_command = None;
         let sig = record_signature(episode, signature, |s| {
+            last_command = Some(s.command);
             t0.get_or_insert(s.t);
             rows.push(std::array::from_fn(|c| s.wrench[c] as f32));
         })
@@ -258,6 +346,6 @@ impl Attempt<'_> {
         };
         let bytes = trace::encode(&header, &rows);
         files::write_bytes_unsynced(&folder::trace_path(dir, i), &bytes)?;
-        Ok(header)
+        Ok((header, last_command))
     }
 }

@@ -1,32 +1,137 @@
-//! The test bed's configuration from a file, checked once where it enters.
+//! The test bed's configuration from a file, checked once where it enters, and the real cell's
+//! `[cell]` section of the same file.
 
 use std::path::Path;
 
+use pih_cell::CellParams;
 use pih_core::{Valid, Validate};
 use pih_sim::TestBedConfig;
 
 use crate::error::LabError;
 
+/// Name of the real cell's section.
+pub const CELL_SECTION: &str = "cell";
+
 /// The configuration in the TOML file `path` (missing fields take their defaults), checked; the
-/// default one without a file.
+/// default one without a file. A `[cell]` section is the real cell's ([`load_cell`]).
 pub fn load(path: Option<&Path>) -> Result<Valid<TestBedConfig>, LabError> {
+    Ok(load_both(path)?.0)
+}
+
+/// The real cell's `[cell]` section of the TOML file `path` (its defaults without a file or
+/// without the section), checked.
+pub fn load_cell(path: Option<&Path>) -> Result<Valid<CellParams>, LabError> {
+    Ok(load_both(path)?.1)
+}
+
+/// The test bed's configuration and the real cell's section of the file `path`, both checked.
+pub fn load_both(
+    path: Option<&Path>,
+) -> Result<(Valid<TestBedConfig>, Valid<CellParams>), LabError> {
     let Some(path) = path else {
-        return Ok(TestBedConfig::default().check()?);
+        return Ok((
+            TestBedConfig::default().check()?,
+            CellParams::default().check()?,
+        ));
     };
     let config = |message: String| LabError::Config {
         path: path.to_path_buf(),
         message,
     };
     let text = std::fs::read_to_string(path).map_err(|e| config(format!("cannot read: {e}")))?;
-    TestBedConfig::from_toml(&text).map_err(|e| config(e.to_string()))
+    let mut table: toml::Table = match toml::from_str(&text) {
+        Ok(t) => t,
+        // The test bed's parser says where (line) and what.
+        Err(e) => {
+            // The test bed's parser says where (the line) and what.
+            let message = TestBedConfig::from_toml(&text)
+                .err()
+                .map_or_else(|| e.message().trim().to_string(), |e| e.to_string());
+            return Err(config(message));
+        }
+    };
+    let Some(section) = table.remove(CELL_SECTION) else {
+        let testbed = TestBedConfig::from_toml(&text).map_err(|e| config(e.to_string()))?;
+        return Ok((testbed, CellParams::default().check()?));
+    };
+    let cell: CellParams = section.try_into().map_err(|e: toml::de::Error| {
+        config(format!("[{CELL_SECTION}]: {}", e.message().trim()))
+    })?;
+    // Without its section the document's lines moved; the messages name fields instead.
+    let testbed: TestBedConfig = toml::Value::Table(table)
+        .try_into()
+        .map_err(|e: toml::de::Error| config(e.message().trim().to_string()))?;
+    let testbed = testbed.check().map_err(|e| config(e.to_string()))?;
+    let cell = cell
+        .check()
+        .map_err(|e| config(format!("[{CELL_SECTION}] {e}")))?;
+    Ok((testbed, cell))
 }
 
-/// The default configuration as a TOML document, with a header saying its units.
+/// The default configuration as a TOML document, with a header saying its units, the real
+/// cell's section last.
 pub fn default_toml() -> String {
+    #[derive(serde::Serialize)]
+    struct Section {
+        cell: CellParams,
+    }
+    // A struct of numbers, strings and addresses always serializes.
+    let cell = toml::to_string(&Section {
+        cell: CellParams::default(),
+    })
+    .unwrap_or_default();
     format!(
         "# pih {} test-bed configuration. All values SI: m, s, N, N·m, rad, kg.\n\
-         # Fields left out of a file take these defaults.\n\n{}",
+         # Fields left out of a file take these defaults.\n\n{}\n\
+         # The real cell, for --robot melfa://HOST:PORT --ft netft://HOST:PORT (which replace\n\
+         # robot and sensor). Fields ending in _mm are millimetres, as the robot's pendant shows\n\
+         # them; on a real cell the control period is `cycle`, in place of timing.dt.\n{cell}",
         env!("CARGO_PKG_VERSION"),
         TestBedConfig::default().to_toml()
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn file(name: &str, text: &str) -> std::path::PathBuf {
+        let dir = std::env::temp_dir().join(format!("pih-lab-config-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join(name);
+        std::fs::write(&path, text).unwrap();
+        path
+    }
+
+    #[test]
+    fn the_default_document_reads_back_as_the_defaults() {
+        let path = file("default.toml", &default_toml());
+        let (testbed, cell) = load_both(Some(&path)).unwrap();
+        assert_eq!(*testbed, TestBedConfig::default());
+        assert_eq!(*cell, CellParams::default());
+    }
+
+    #[test]
+    fn the_cell_section_is_read_beside_the_test_bed() {
+        let text = "[trajectory]\nspeed = 0.001\n\n[cell]\ncycle = 0.0071\n\n[cell.limits]\nmax_step_mm = 0.02\n";
+        let (testbed, cell) = load_both(Some(&file("both.toml", text))).unwrap();
+        assert_eq!(testbed.trajectory.speed, 0.001);
+        assert_eq!(cell.cycle, 0.0071);
+        assert_eq!(cell.limits.max_step_mm, 0.02);
+        for (name, text, needle) in [
+            ("bad-cell.toml", "[cell]\ncycle = -1.0\n", "cycle"),
+            ("unknown.toml", "[cell]\nspeed = 1.0\n", "speed"),
+            (
+                "bad-rest.toml",
+                "[cell]\ncycle = 0.0035\n[trajectory]\nspeed = -1.0\n",
+                "trajectory.speed",
+            ),
+        ] {
+            let e = load_both(Some(&file(name, text))).unwrap_err().to_string();
+            assert!(
+                e.contains(needle) && e.contains(name) && !e.contains('\n'),
+                "{e}"
+            );
+        }
+    }
 }

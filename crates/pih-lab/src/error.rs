@@ -68,6 +68,10 @@ pub enum LabError {
         /// Why it failed.
         message: String,
     },
+    /// The real cell refused its parameters, could not be reached, or ended the session (a
+    /// silent device, a fault on the wire, a command beyond its limits, an interruption).
+    #[error("real cell: {}", one_line(&.0.to_string()))]
+    Cell(#[from] pih_cell::Error),
     /// The worker threads cannot be started.
     #[error("cannot start {threads} worker threads: {}", one_line(message))]
     Threads {

@@ -18,6 +18,7 @@
 //! JSON to learn what it computed. Long jobs report to a [`Progress`]. Files are written
 //! atomically (`pih_core::files`). SI units inside; mm and N where a file's column says so.
 
+pub mod cell;
 pub mod collect;
 pub mod config;
 pub mod convergence;

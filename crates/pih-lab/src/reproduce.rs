@@ -173,6 +173,7 @@ pub fn reproduce(
             controllers: ControllerName::ALL.to_vec(),
             misalignment_mm: [2.0, 1.0],
             seed,
+            cell: crate::cell::CellChoice::Simulated,
         };
         let report = simulate(&sim, &compare)?;
         Ok(report

@@ -1,13 +1,16 @@
-//! Insertion attempts on the simulated test bed, one per controller asked for, each with its
-//! trace (`trace.csv`), summary (`summary.json`) and force plots; several controllers on the same
-//! attempt also get the comparison of figure 4 (`force_compare.png/.svg`).
+//! Insertion attempts, one per controller asked for, each with its trace (`trace.csv`), summary
+//! (`summary.json`) and force plots; several controllers on the same attempt also get the
+//! comparison of figure 4 (`force_compare.png/.svg`). On the simulated test bed, or on a real
+//! cell ([`CellChoice::Real`]): the same files either way, the attempt starting from the pose the
+//! robot reports.
 
 use std::path::{Path, PathBuf};
 
-use pih_control::{ControllerName, Outcome};
+use pih_control::{Cell, ControllerName, Episode, Outcome, ToolLoad, TrajectoryParams};
 use pih_core::{Valid, files};
 use pih_sim::{Scenario, SimError, TestBedConfig, controller, start_episode};
 
+use crate::cell::CellChoice;
 use crate::error::LabError;
 use crate::figures::{self, Envelope};
 use crate::formats::summary::Summary;
@@ -24,6 +27,9 @@ pub struct SimulateParams {
     pub misalignment_mm: [f64; 2],
     /// Seed of the sensor's noise.
     pub seed: u64,
+    /// Where the attempts run. On a real cell the misalignment is where the user put the peg
+    /// (it is recorded as given) and the seed is only recorded.
+    pub cell: CellChoice,
 }
 
 /// One attempt's result.
@@ -98,9 +104,34 @@ fn attempt(
     scenario: &Scenario,
     dir: &Path,
 ) -> Result<SimulatedAttempt, LabError> {
-    let cfg = &params.config;
-    let mut episode =
-        start_episode(cfg, controller(cfg, name), scenario, params.seed).map_err(SimError::from)?;
+    match &params.cell {
+        CellChoice::Simulated => {
+            let cfg = &params.config;
+            let episode = start_episode(cfg, controller(cfg, name), scenario, params.seed)
+                .map_err(SimError::from)?;
+            record(params, cfg, name, episode, dir)
+        }
+        CellChoice::Real(setup) => {
+            let cfg = setup.config(&params.config)?;
+            let trajectory: Valid<TrajectoryParams> = cfg.part();
+            let tool: Valid<ToolLoad> = cfg.part();
+            let safety = setup.safety(&cfg)?;
+            let cell = setup.connect()?;
+            let episode = Episode::start(cell, controller(&cfg, name), &trajectory, &tool, &safety)
+                .map_err(|e| LabError::Cell(e.into()))?;
+            record(params, &cfg, name, episode, dir)
+        }
+    }
+}
+
+/// Runs `episode` to its end and writes its files into `dir`.
+fn record<C: Cell>(
+    params: &SimulateParams,
+    cfg: &Valid<TestBedConfig>,
+    name: ControllerName,
+    mut episode: Episode<C>,
+    dir: &Path,
+) -> Result<SimulatedAttempt, LabError> {
     files::create_dir(dir)?;
     let mut wrench: [Envelope; 6] = Default::default();
     // The trace streams to disk as the attempt runs, so its length is bounded by the disk, not by

@@ -11,10 +11,12 @@
 //! - monitor did not act: the peak sensed f_z (the force the theory speaks of, opposing the
 //!   approach) ≤ the loop model's peak (the linear controller's fixed point and overshoot, the
 //!   nonlinear one's f_sat and creep over the attempt, the stock one's advance) + the body's
-//!   impact on the stiffest contact + 7 σ of the sensor's noise;
+//!   impact on the stiffest contact + 7 σ of the sensor's noise + (linear controller) the kick
+//!   of the largest command step that noise can cause (`bounds::linear_noise_step`, passed to
+//!   the contact by the robot's spring and damper: `bounds::command_step_force`);
 //! - monitor retracted or stopped the attempt: the peak |f| ≤ the force limit + the rise over
 //!   the cycles the monitor cannot see (`TestBedConfig::blind_rise`: the cycle it acts in, the
-//!   link's delays and the robot's lag, each at most K_s·v·dt) + the impact + 7 σ.
+//!   link's delays and the robot's lag, each at most K_s·v·dt) + the impact + 7 σ + the kick.
 //!
 //! A sweep writes its records in chunks (`chunks/NNNNNN.json`, one per [`CHUNK`] attempts,
 //! each atomically), so an interrupted sweep resumes where it stopped; `sweep.csv`,
@@ -23,19 +25,21 @@
 
 use std::path::{Path, PathBuf};
 
-use pih_control::bounds::{LoopModel, impact_force};
-use pih_control::{ControllerName, Fault, Flow, Reaction};
-use pih_core::params::{count_in, ensure};
-use pih_core::{InvalidParameter, Valid, Validate, files};
+use pih_control::bounds::{LoopModel, command_step_force, impact_force, linear_noise_step};
+use pih_control::{ControllerName, Flow, Reaction};
+use pih_core::{Valid, Validate, files};
 use pih_sim::{Scenario, TestBedConfig, controller, start_episode};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
 
 use crate::error::LabError;
 use crate::figures::save_figure;
 use crate::figures::sweep::SweepFigure;
+pub use crate::formats::sweep::{
+    BoundKind, ControllerCounts, Draw, SweepParams, SweepRanges, SweepRecord, SweepSummary,
+    Verdict, table,
+};
 use crate::progress::{Progress, TaskKind};
 use crate::threads::thread_pool;
 
@@ -43,232 +47,6 @@ use crate::threads::thread_pool;
 pub const CHUNK: u64 = 1000;
 /// Standard deviations of the sensor's noise a peak may add to a bound.
 pub const NOISE_SIGMAS: f64 = 7.0;
-
-/// What to sweep.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct SweepParams {
-    /// The test bed every draw starts from (its controllers, safety monitor, geometry).
-    pub config: TestBedConfig,
-    /// Attempts, 1 to 10^7.
-    pub attempts: u64,
-    /// Seed of the draws and of the sensors' noise.
-    pub seed: u64,
-    /// The ranges drawn from.
-    pub ranges: SweepRanges,
-}
-
-/// The ranges of the draws (log-uniform for stiffnesses and speed, uniform for the rest).
-#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
-pub struct SweepRanges {
-    /// Robot stiffness on x, y, z, N/m (validation accepts 10 to 1e7).
-    pub stiffness: [f64; 2],
-    /// Damping ratio of the robot's stiffness controller for the body's mass.
-    pub damping_ratio: [f64; 2],
-    /// Foundation modulus of the contact, Pa/m.
-    pub foundation_modulus: [f64; 2],
-    /// Approach speed, m/s; the upper end is cut to what validation allows for the resolution.
-    pub speed: [f64; 2],
-    /// Largest misalignment per axis, m.
-    pub misalignment: f64,
-    /// Standard deviation of the sensor's f_z noise, N (the other axes scaled alike).
-    pub noise_fz: [f64; 2],
-    /// Most cycles of each link delay.
-    pub max_delay: usize,
-    /// Time in contact (after the reference reaches the fixture's top), s.
-    pub contact_time: [f64; 2],
-}
-
-impl Default for SweepRanges {
-    fn default() -> Self {
-        Self {
-            stiffness: [10.0, 1e6],
-            damping_ratio: [0.5, 1.5],
-            foundation_modulus: [1e8, 1e13],
-            speed: [2e-4, 0.05],
-            misalignment: 0.005,
-            noise_fz: [0.0, 1.0],
-            max_delay: 10,
-            contact_time: [2.0, 10.0],
-        }
-    }
-}
-
-impl Validate for SweepParams {
-    fn validate(&self) -> Result<(), InvalidParameter> {
-        let n = self.attempts;
-        ensure(
-            (1..=10_000_000).contains(&n),
-            "attempts",
-            n,
-            "1 to 10000000",
-        )?;
-        let r = &self.ranges;
-        for (field, [lo, hi]) in [
-            ("ranges.stiffness", r.stiffness),
-            ("ranges.damping_ratio", r.damping_ratio),
-            ("ranges.foundation_modulus", r.foundation_modulus),
-            ("ranges.speed", r.speed),
-            ("ranges.noise_fz", r.noise_fz),
-            ("ranges.contact_time", r.contact_time),
-        ] {
-            ensure(
-                lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo <= hi,
-                field,
-                format!("[{lo}, {hi}]"),
-                "finite, 0 ≤ low ≤ high",
-            )?;
-        }
-        ensure(
-            r.stiffness[0] > 0.0 && r.speed[0] > 0.0 && r.foundation_modulus[0] > 0.0,
-            "ranges",
-            "a zero lower end",
-            "stiffness, speed and modulus above 0 (drawn log-uniform)",
-        )?;
-        let m = r.misalignment;
-        ensure(
-            m.is_finite() && (0.0..=0.05).contains(&m),
-            "ranges.misalignment",
-            m,
-            "in [0, 0.05] m",
-        )?;
-        count_in("ranges.max_delay", r.max_delay, 0..=100, "0 to 100 cycles")
-    }
-}
-
-/// What one attempt drew.
-#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
-pub struct Draw {
-    /// Robot stiffness on x, y, z, N/m.
-    pub stiffness_n_m: f64,
-    /// Damping ratio of the robot's stiffness controller.
-    pub damping_ratio: f64,
-    /// Foundation modulus of the contact, Pa/m.
-    pub foundation_modulus_pa_m: f64,
-    /// Approach speed, m/s.
-    pub speed_m_s: f64,
-    /// Misalignment [ex, ey], m.
-    pub misalignment_m: [f64; 2],
-    /// Standard deviation of the sensor's f_z noise, N.
-    pub noise_fz_n: f64,
-    /// Sensor link delay, cycles.
-    pub sensor_delay: usize,
-    /// Command link delay, cycles.
-    pub command_delay: usize,
-    /// Length of the attempt after the tare, s.
-    pub duration_s: f64,
-}
-
-/// Which bound an attempt was held to.
-#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Hash)]
-#[serde(rename_all = "snake_case")]
-pub enum BoundKind {
-    /// The theory's bound on the peak f_z.
-    Theory,
-    /// The force limit's bound on the peak |f| (the monitor ended the attempt).
-    Limit,
-}
-
-/// How an attempt went.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-#[serde(tag = "status", rename_all = "snake_case")]
-pub enum Verdict {
-    /// Validation refused the draw.
-    Refused {
-        /// The one-line reason.
-        reason: String,
-    },
-    /// The attempt failed to run (the simulation's own check).
-    Failed {
-        /// The one-line reason.
-        reason: String,
-    },
-    /// The attempt ran; its peak against its bound.
-    Checked {
-        /// Which bound.
-        bound: BoundKind,
-        /// The bound, N.
-        bound_n: f64,
-        /// The peak compared with it (f_z for the theory, |f| for the limit), N.
-        peak_n: f64,
-        /// The model's own peak, before the impact and noise allowances, N.
-        model_n: f64,
-        /// The fault for which the safety monitor ended the attempt, if it did.
-        safety: Option<Fault>,
-    },
-}
-
-/// One attempt of the sweep.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct SweepRecord {
-    /// Index of the attempt.
-    pub attempt: u64,
-    /// The controller.
-    pub controller: ControllerName,
-    /// What it drew.
-    pub draw: Draw,
-    /// How it went.
-    pub verdict: Verdict,
-}
-
-impl SweepRecord {
-    /// Whether the peak exceeded its bound.
-    pub fn violation(&self) -> bool {
-        // A NaN peak is a violation too: it shows no bound held.
-        matches!(self.verdict, Verdict::Checked { bound_n, peak_n, .. }
-            if peak_n.partial_cmp(&bound_n) != Some(std::cmp::Ordering::Less)
-                && peak_n != bound_n)
-    }
-
-    /// peak / bound, for a checked attempt.
-    pub fn ratio(&self) -> Option<f64> {
-        match self.verdict {
-            Verdict::Checked {
-                bound_n, peak_n, ..
-            } => Some(peak_n / bound_n),
-            _ => None,
-        }
-    }
-}
-
-/// The counts of one controller.
-#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
-pub struct ControllerCounts {
-    /// Attempts drawn.
-    pub drawn: u64,
-    /// Refused by validation.
-    pub refused: u64,
-    /// Failed to run.
-    pub failed: u64,
-    /// Held to the theory's bound.
-    pub theory: u64,
-    /// Held to the force limit's bound.
-    pub limit: u64,
-    /// Peaks beyond their bound.
-    pub violations: u64,
-    /// Largest peak / bound.
-    pub max_ratio: f64,
-    /// Median peak / bound.
-    pub median_ratio: f64,
-}
-
-/// What a sweep found.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct SweepSummary {
-    /// The parameters.
-    pub params: SweepParams,
-    /// Per controller, in the order stock, linear, nonlinear.
-    pub controllers: Vec<(ControllerName, ControllerCounts)>,
-    /// Attempts checked in all.
-    pub checked: u64,
-    /// Violations in all.
-    pub violations: u64,
-    /// The most common reasons of refusal (the field named) and their counts.
-    pub refusals: Vec<(String, u64)>,
-    /// The reasons runs failed and their counts.
-    pub failures: Vec<(String, u64)>,
-    /// The attempts that violated their bound (at most 100).
-    pub worst: Vec<SweepRecord>,
-}
 
 /// What a sweep wrote.
 #[derive(Debug, Clone)]
@@ -287,10 +65,11 @@ const CONTROLLERS: [ControllerName; 3] = [
     ControllerName::Nonlinear,
 ];
 
-/// Draws attempt `i`'s parameters and configuration.
-pub fn draw(params: &SweepParams, i: u64) -> (Draw, TestBedConfig) {
-    let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
-    rng.set_stream(i);
+/// Most draws an attempt makes before it gives up on finding one validation accepts.
+pub const MAX_DRAWS: usize = 1000;
+
+/// Draws the next parameters and configuration of an attempt from its stream `rng`.
+pub fn draw(params: &SweepParams, rng: &mut ChaCha8Rng) -> (Draw, TestBedConfig) {
     let r = &params.ranges;
     let mut log_uniform =
         |[lo, hi]: [f64; 2]| (lo.ln() + rng.random::<f64>() * (hi / lo).ln()).exp();
@@ -337,23 +116,39 @@ pub fn draw(params: &SweepParams, i: u64) -> (Draw, TestBedConfig) {
     (draw, cfg)
 }
 
-/// Runs attempt `i`.
+/// Runs attempt `i`: draws from its own stream until validation accepts a configuration (the
+/// refused draws are counted by the field validation named), then runs it.
 pub fn attempt(params: &SweepParams, i: u64) -> SweepRecord {
     let name = CONTROLLERS[(i % 3) as usize];
-    let (draw, cfg) = draw(params, i);
+    let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
+    rng.set_stream(i);
+    let mut refused = Vec::new();
+    let (draw, cfg) = loop {
+        let (draw, cfg) = draw(params, &mut rng);
+        match cfg.check() {
+            Ok(c) => break (draw, c),
+            Err(e) => {
+                refused.push(e.field.to_string());
+                if refused.len() >= MAX_DRAWS {
+                    return SweepRecord {
+                        attempt: i,
+                        controller: name,
+                        draw,
+                        refused,
+                        verdict: Verdict::Refused {
+                            reason: e.to_string(),
+                        },
+                    };
+                }
+            }
+        }
+    };
     let record = |verdict| SweepRecord {
         attempt: i,
         controller: name,
         draw,
+        refused: refused.clone(),
         verdict,
-    };
-    let cfg = match cfg.check() {
-        Ok(c) => c,
-        Err(e) => {
-            return record(Verdict::Refused {
-                reason: e.to_string(),
-            });
-        }
     };
     let scenario = Scenario::misaligned(draw.misalignment_m[0], draw.misalignment_m[1]);
     let seed = params.seed ^ i.wrapping_mul(0x9E37_79B9_7F4A_7C15);
@@ -404,20 +199,31 @@ fn judge(
     };
     let impact = impact_force(draw.speed_m_s, cfg.body.mass, cfg.face_contact_stiffness());
     let noise = NOISE_SIGMAS * cfg.sensor.noise_std[2];
+    // The linear controller turns noise into command steps, which the robot's spring and damper
+    // pass to the contact; the nonlinear one's step stays within [0, Δx_r] whatever the force,
+    // and the stock one does not listen to the sensor.
+    let kick = match name {
+        ControllerName::Linear => {
+            let l = &cfg.controllers.linear;
+            let step = linear_noise_step(l.gain[2], l.gamma, noise);
+            command_step_force(step, k_s, cfg.stiffness.translational_damping[2], dt)
+        }
+        ControllerName::Stock | ControllerName::Nonlinear => 0.0,
+    };
     let ended = outcome
         .safety
         .filter(|e| matches!(e.reaction, Reaction::Retract | Reaction::Stop));
     match ended {
         None => Verdict::Checked {
             bound: BoundKind::Theory,
-            bound_n: model_n + impact + noise,
+            bound_n: model_n + impact + noise + kick,
             peak_n: peak_fz,
             model_n,
             safety: None,
         },
         Some(e) => Verdict::Checked {
             bound: BoundKind::Limit,
-            bound_n: cfg.safety.max_force + cfg.blind_rise() + impact + noise,
+            bound_n: cfg.safety.max_force + cfg.blind_rise() + impact + noise + kick,
             peak_n: outcome.peak_force,
             model_n,
             safety: Some(e.fault),
@@ -551,13 +357,14 @@ pub fn summarize(params: &SweepParams, records: &[SweepRecord]) -> SweepSummary 
     for name in CONTROLLERS {
         let mine: Vec<&SweepRecord> = records.iter().filter(|r| r.controller == name).collect();
         let mut c = ControllerCounts {
-            drawn: mine.len() as u64,
+            attempts: mine.len() as u64,
             ..Default::default()
         };
         let mut ratios = Vec::new();
         for r in &mine {
+            c.refused_draws += r.refused.len() as u64;
             match &r.verdict {
-                Verdict::Refused { .. } => c.refused += 1,
+                Verdict::Refused { .. } => c.gave_up += 1,
                 Verdict::Failed { .. } => c.failed += 1,
                 Verdict::Checked { bound, .. } => {
                     match bound {
@@ -574,25 +381,28 @@ pub fn summarize(params: &SweepParams, records: &[SweepRecord]) -> SweepSummary 
         c.median_ratio = ratios.get(ratios.len() / 2).copied().unwrap_or(0.0);
         controllers.push((name, c));
     }
-    let reasons = |failed: bool| {
-        counted(
-            records
-                .iter()
-                .filter_map(|r| match (&r.verdict, failed) {
-                    (Verdict::Refused { reason }, false) => Some(reason_key(reason)),
-                    (Verdict::Failed { reason }, true) => Some(reason_key(reason)),
-                    _ => None,
-                })
-                .collect(),
-        )
-    };
+    let refusals = counted(
+        records
+            .iter()
+            .flat_map(|r| r.refused.iter().cloned())
+            .collect(),
+    );
+    let failures = counted(
+        records
+            .iter()
+            .filter_map(|r| match &r.verdict {
+                Verdict::Failed { reason } => Some(reason_key(reason)),
+                _ => None,
+            })
+            .collect(),
+    );
     SweepSummary {
         params: params.clone(),
         checked: controllers.iter().map(|(_, c)| c.theory + c.limit).sum(),
         violations: controllers.iter().map(|(_, c)| c.violations).sum(),
         controllers,
-        refusals: reasons(false),
-        failures: reasons(true),
+        refusals,
+        failures,
         worst: records
             .iter()
             .filter(|r| r.violation())
@@ -600,66 +410,6 @@ pub fn summarize(params: &SweepParams, records: &[SweepRecord]) -> SweepSummary 
             .cloned()
             .collect(),
     }
-}
-
-/// The records as CSV, one row per attempt (mm, N, s where a person reads them).
-pub fn table(records: &[SweepRecord]) -> String {
-    let mut s = String::from(
-        "attempt,controller,stiffness_n_m,damping_ratio,foundation_modulus_pa_m,speed_mm_s,ex_mm,\
-         ey_mm,noise_fz_n,sensor_delay,command_delay,duration_s,status,bound,bound_n,peak_n,\
-         model_n,safety,violation\n",
-    );
-    for r in records {
-        let d = &r.draw;
-        let (status, bound, bound_n, peak_n, model_n, safety) = match &r.verdict {
-            Verdict::Refused { .. } => ("refused", "", f64::NAN, f64::NAN, f64::NAN, ""),
-            Verdict::Failed { .. } => ("failed", "", f64::NAN, f64::NAN, f64::NAN, ""),
-            Verdict::Checked {
-                bound,
-                bound_n,
-                peak_n,
-                model_n,
-                safety,
-            } => (
-                "checked",
-                match bound {
-                    BoundKind::Theory => "theory",
-                    BoundKind::Limit => "limit",
-                },
-                *bound_n,
-                *peak_n,
-                *model_n,
-                safety.map_or("", |f| f.as_str()),
-            ),
-        };
-        let num = |v: f64| {
-            if v.is_finite() {
-                format!("{v:.6}")
-            } else {
-                String::new()
-            }
-        };
-        s.push_str(&format!(
-            "{},{},{:.6e},{:.4},{:.6e},{:.6},{:.4},{:.4},{:.4},{},{},{:.3},{status},{bound},{},{},{},{safety},{}\n",
-            r.attempt,
-            r.controller.as_str(),
-            d.stiffness_n_m,
-            d.damping_ratio,
-            d.foundation_modulus_pa_m,
-            d.speed_m_s * 1e3,
-            d.misalignment_m[0] * 1e3,
-            d.misalignment_m[1] * 1e3,
-            d.noise_fz_n,
-            d.sensor_delay,
-            d.command_delay,
-            d.duration_s,
-            num(bound_n),
-            num(peak_n),
-            num(model_n),
-            r.violation(),
-        ));
-    }
-    s
 }
 
 #[cfg(test)]
@@ -678,17 +428,47 @@ mod tests {
     #[test]
     fn draws_stay_in_their_ranges_and_repeat_by_seed() {
         let p = params(100);
+        let stream = |i: u64| {
+            let mut rng = ChaCha8Rng::seed_from_u64(p.seed);
+            rng.set_stream(i);
+            rng
+        };
         for i in 0..200 {
-            let (d, cfg) = draw(&p, i);
+            let (d, cfg) = draw(&p, &mut stream(i));
             let r = &p.ranges;
             assert!(d.stiffness_n_m >= r.stiffness[0] && d.stiffness_n_m <= r.stiffness[1]);
             assert!(d.speed_m_s > 0.0 && d.speed_m_s <= r.speed[1]);
             assert!(d.misalignment_m.iter().all(|e| e.abs() <= r.misalignment));
             assert!(d.sensor_delay <= r.max_delay && d.command_delay <= r.max_delay);
             assert_eq!(cfg.stiffness.translational, [d.stiffness_n_m; 3]);
-            assert_eq!(draw(&p, i).0, d);
+            assert_eq!(draw(&p, &mut stream(i)).0, d);
         }
-        assert_ne!(draw(&p, 0).0, draw(&p, 1).0);
+        assert_ne!(draw(&p, &mut stream(0)).0, draw(&p, &mut stream(1)).0);
+        // Redraws of one attempt move along its stream.
+        let mut rng = stream(7);
+        assert_ne!(draw(&p, &mut rng).0, draw(&p, &mut rng).0);
+    }
+
+    #[test]
+    fn every_attempt_runs_a_configuration_validation_accepts() {
+        let p = params(60);
+        for i in 0..60 {
+            let r = attempt(&p, i);
+            assert!(
+                !matches!(r.verdict, Verdict::Refused { .. }),
+                "{i}: {:?}",
+                r.verdict
+            );
+            let mut rng = ChaCha8Rng::seed_from_u64(p.seed);
+            rng.set_stream(i);
+            for _ in 0..r.refused.len() {
+                let (_, c) = draw(&p, &mut rng);
+                assert!(c.check().is_err());
+            }
+            let (d, c) = draw(&p, &mut rng);
+            assert_eq!(d, r.draw);
+            assert!(c.check().is_ok());
+        }
     }
 
     #[test]

@@ -234,8 +234,9 @@ pub struct TestBedConfig {
 /// spikes beyond the physical bound above about 2000.
 pub const MAX_CONTACT_STEP_STIFFNESS: f64 = 2000.0;
 
-/// Deepest the peg's whole face may sink into the plate under the force limit, m.
-pub const MAX_SINK_AT_LIMIT: f64 = 1e-4;
+/// Deepest the peg may sink into the plate under the force limit, m: half the depth at which
+/// the simulation calls a tip inside the material a failure (1 mm).
+pub const MAX_SINK_AT_LIMIT: f64 = 5e-4;
 
 /// Most samples the contact model may hold: the peg's surface at the chosen resolution (a bound
 /// on the memory a configuration can ask for; the defaults use about 2000).
@@ -538,6 +539,15 @@ impl TestBedConfig {
         Ok(())
     }
 
+    /// How deep the hole's rounded edge (radius `hole.edge_radius`) sinks into the peg's face
+    /// pressed with `force` (N) along a line as long as the peg's radius, m: the fillet's line
+    /// load q = 4/3 k δ √(2 r δ) of the contact model, solved for δ.
+    pub fn edge_sink(&self, force: f64) -> f64 {
+        let k = self.contact.foundation_modulus;
+        let line = 4.0 / 3.0 * k * (2.0 * self.hole.edge_radius).sqrt() * self.peg.radius;
+        (force / line).powf(2.0 / 3.0)
+    }
+
     /// The force the approach adds in the cycles the safety monitor cannot see (the one it acts
     /// in, the link's delays and the robot's lag, [`Self::loop_delay`]), each at most K_s·v·dt
     /// along the approach, N: how far beyond its limit the monitor may find the force.
@@ -550,8 +560,10 @@ impl TestBedConfig {
     /// act: (1) the stiffest contact (the whole tip face) over the body's mass, times the
     /// physics step squared, at most [`MAX_CONTACT_STEP_STIFFNESS`] (a stiffer contact is
     /// crossed within a step and its force comes out as a spike no physics allows); (2) the
-    /// plate stiff enough that the whole face pressed with the force limit sinks less than
-    /// [`MAX_SINK_AT_LIMIT`] (a softer one lets the peg into the plate); (3) the force added in
+    /// plate stiff enough that the peg pressed with the force limit sinks less than
+    /// [`MAX_SINK_AT_LIMIT`] (a softer one lets the peg into the plate): the hole's rounded edge
+    /// along a line as long as the peg's radius, the smallest contact a misaligned peg rests on
+    /// ([`Self::edge_sink`]); (3) the force added in
     /// the monitor's blind cycles plus the approach's impact at most the force limit.
     fn check_contact_and_monitor(&self) -> Result<(), InvalidParameter> {
         let k_c = self.face_contact_stiffness();
@@ -568,14 +580,14 @@ impl TestBedConfig {
             ),
         )?;
         let limit = self.safety.max_force;
-        let sink = limit / k_c;
+        let sink = self.edge_sink(limit);
         ensure(
             sink <= MAX_SINK_AT_LIMIT,
             "contact.foundation_modulus",
             k_f,
             format!(
-                "stiff enough that the peg's face pressed with safety.max_force = {limit} N sinks \
-                 at most {:.1} mm into the plate (it sinks {:.2} mm)",
+                "stiff enough that the peg resting on the hole's edge with safety.max_force = \
+                 {limit} N sinks at most {:.1} mm into it (it sinks {:.2} mm)",
                 MAX_SINK_AT_LIMIT * 1e3,
                 sink * 1e3
             ),

@@ -69,6 +69,9 @@ pub enum Command {
     /// approach speed, misalignment, sensor noise and link delays, each peak force against the
     /// bound the theory predicts (or the safety limit); summary.json, sweep.csv, sweep.png/.svg.
     Sweep(SweepArgs),
+    /// The real cell: `pih cell emulate` puts the simulated test bed behind the MELFA and
+    /// Net F/T protocols on loopback, for `--robot melfa://… --ft netft://…` to drive.
+    Cell(CellArgs),
 }
 
 /// Arguments of `pih sweep`.
@@ -130,6 +133,69 @@ pub struct SimulateArgs {
     /// wrench in N and N·m), summary.json, force.png, force.svg.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
+
+    /// Run on a real arm instead of the simulation: its MELFA real-time external control
+    /// address, melfa://HOST[:PORT] (port 10000 by default). Needs --ft; the rest of the cell
+    /// (cycle, frames, sensor counts and mounting, limits) is the config's [cell] section. The
+    /// attempt starts from the pose the robot reports; --misalignment-mm is recorded as given.
+    #[arg(long, value_name = "URL", requires = "ft", conflicts_with = "compare")]
+    pub robot: Option<String>,
+
+    /// The real wrist sensor: its Net F/T RDT address, netft://HOST[:PORT] (port 49152 by
+    /// default). Needs --robot.
+    #[arg(long, value_name = "URL", requires = "robot")]
+    pub ft: Option<String>,
+}
+
+/// Arguments of `pih cell`.
+#[derive(Debug, Args)]
+pub struct CellArgs {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: CellCommand,
+}
+
+/// The subcommands of `pih cell`.
+#[derive(Debug, Subcommand)]
+pub enum CellCommand {
+    /// The simulated test bed behind the MELFA and Net F/T protocols on UDP, in real time at
+    /// the test bed's control period, for one session (until the client's END, Ctrl-C or
+    /// --idle-timeout of silence). Prints `robot ADDR sensor ADDR` first.
+    Emulate(EmulateArgs),
+}
+
+/// Arguments of `pih cell emulate`.
+#[derive(Debug, Args)]
+pub struct EmulateArgs {
+    /// Address of the emulated robot controller (port 0: any free port).
+    #[arg(long, value_name = "ADDR", default_value = "127.0.0.1:10000")]
+    pub melfa: String,
+
+    /// Address of the emulated Net F/T (port 0: any free port).
+    #[arg(long, value_name = "ADDR", default_value = "127.0.0.1:49152")]
+    pub ft: String,
+
+    /// Test-bed configuration (TOML); its [cell] section gives the frames and the sensor's
+    /// counts and mounting the emulator answers in.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+
+    /// Where the peg starts: misalignment (ex, ey) from the hole, mm.
+    #[arg(
+        long,
+        value_name = "X,Y",
+        allow_hyphen_values = true,
+        default_value = "2,0"
+    )]
+    pub misalignment_mm: String,
+
+    /// Seed of the sensor's noise.
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub seed: u64,
+
+    /// End after this long without a packet from the client, s (0.1 to 3600).
+    #[arg(long, value_name = "S", default_value_t = 5.0)]
+    pub idle_timeout: f64,
 }
 
 /// Arguments of `pih bench`.
@@ -196,6 +262,17 @@ pub struct CollectArgs {
     /// the same run is continued (finished episodes are kept); one of another run is refused.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
+
+    /// Run on a real arm (melfa://HOST[:PORT]) instead of the simulation, the episodes one
+    /// after another in one session: before each, the peg moves up, across to its misalignment
+    /// from the taught hole (`[cell.frames] taught_hole_mm`) and down to the start height. Needs
+    /// --ft; --threads does not apply.
+    #[arg(long, value_name = "URL", requires = "ft")]
+    pub robot: Option<String>,
+
+    /// The real wrist sensor (netft://HOST[:PORT]). Needs --robot.
+    #[arg(long, value_name = "URL", requires = "robot")]
+    pub ft: Option<String>,
 }
 
 /// Arguments of `pih merge`.

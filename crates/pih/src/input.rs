@@ -5,6 +5,7 @@ use std::path::Path;
 
 use pih_core::Valid;
 use pih_lab::LabError;
+use pih_lab::cell::{CellChoice, RealSetup};
 use pih_lab::collect::MAX_RANGE_MM;
 use pih_lab::formats::folder::Shard;
 use pih_sim::TestBedConfig;
@@ -83,6 +84,32 @@ pub fn load_config(path: Option<&Path>) -> Result<Valid<TestBedConfig>, CliError
     pih_lab::config::load(path).map_err(|e| match e {
         LabError::Config { path, message } => CliError::Config { path, message },
         e => e.into(),
+    })
+}
+
+/// The test bed's configuration of `--config` and its `[cell]` section, both checked.
+pub fn load_config_and_cell(
+    path: Option<&Path>,
+) -> Result<(Valid<TestBedConfig>, Valid<pih_cell::CellParams>), CliError> {
+    pih_lab::config::load_both(path).map_err(|e| match e {
+        LabError::Config { path, message } => CliError::Config { path, message },
+        e => e.into(),
+    })
+}
+
+/// The cell of `--robot` and `--ft` (both or neither: clap sees to it) with the `[cell]`
+/// section `cell`; the simulation without them. A real cell's session ends at the first Ctrl-C.
+pub fn cell_choice(
+    cell: &pih_cell::CellParams,
+    robot: Option<&str>,
+    ft: Option<&str>,
+) -> Result<CellChoice, CliError> {
+    Ok(match (robot, ft) {
+        (Some(robot), Some(ft)) => {
+            let setup = RealSetup::new(*cell, robot, ft, crate::interrupt::flag())?;
+            CellChoice::Real(Box::new(setup))
+        }
+        _ => CellChoice::Simulated,
     })
 }
 

@@ -6,6 +6,7 @@ mod cli;
 mod commands;
 mod error;
 mod input;
+mod interrupt;
 mod progress;
 
 use std::io::{self, Write};
@@ -46,6 +47,7 @@ fn main() -> ExitCode {
         Command::Vision(args) => commands::vision::run(args),
         Command::Insert(args) => commands::insert::run(args),
         Command::Sweep(args) => commands::sweep::run(args),
+        Command::Cell(args) => commands::cell::run(args),
     };
     match result.and_then(|text| print(&text)) {
         Ok(()) => ExitCode::SUCCESS,

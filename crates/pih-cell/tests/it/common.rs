@@ -24,18 +24,16 @@ pub fn serial() -> MutexGuard<'static, ()> {
 }
 
 /// The default test bed at a cycle of `dt` (s), with a short attempt: 0.1 s tare, the tip
-/// 0.5 mm above the fixture, 10 mm/s, and a linear gain on z high enough to settle in about
+/// 0.5 mm above the fixture, 5 mm/s (about the fastest approach whose impact on the default
+/// plate validation allows under the 40 N limit), and a linear gain on z high enough to settle in about
 /// a second (loop gain K_a·K_s = 8e-3 per cycle against the robot's 2000 N/m).
 pub fn testbed(dt: f64) -> TestBedConfig {
     let mut cfg = TestBedConfig::default();
     cfg.timing.dt = dt;
     cfg.trajectory.start_height = 0.0005;
     cfg.trajectory.tare_time = 0.1;
-    cfg.trajectory.speed = 0.01;
+    cfg.trajectory.speed = 0.005;
     cfg.controllers.linear.gain[2] = 4e-6;
-    // A plate soft enough that the approach at 10 mm/s meets it under the force limit (about
-    // 11 N of impact, which validation bounds), the settled force being the same.
-    cfg.contact.foundation_modulus = 2e9;
     cfg
 }
 

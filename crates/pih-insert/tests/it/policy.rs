@@ -287,7 +287,8 @@ fn the_force_limit_aborts_and_bounds_the_force() {
         let mut loose = params;
         loose.time_limit = 30.0;
         let mut bed = cfg;
-        bed.safety.max_force = 1e3;
+        // Well above both limits, and still one the plate bears (validation bounds the sink).
+        bed.safety.max_force = 60.0;
         let free = attempt_on(bed, &kind, &loose, model(), Vector2::new(0.002, 0.0), 2);
         assert!(free.peak_force_n > limit + 1.0, "{}", free.peak_force_n);
     }

@@ -5,7 +5,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::{DrawResult, FONT, Figure, controller_color};
-use crate::sweep::{SweepRecord, SweepSummary, Verdict};
+use crate::formats::sweep::{SweepRecord, SweepSummary, Verdict};
 
 /// The sweep's two panels.
 pub struct SweepFigure<'a> {

@@ -94,6 +94,9 @@ pub struct RunIdentity {
     pub config_units: String,
     /// The test bed's configuration, defaults filled in.
     pub config: TestBedConfig,
+    /// The real cell the episodes ran on (`melfa://… netft://…`); absent for the simulation.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cell: Option<String>,
 }
 
 impl RunIdentity {
@@ -179,6 +182,10 @@ impl RunIdentity {
         .or_else(|| {
             (self.config_units != other.config_units || self.config != other.config)
                 .then(|| "the test-bed configuration (--config)".to_string())
+        })
+        .or_else(|| {
+            let cell = |c: &Option<String>| c.clone().unwrap_or_else(|| "the simulation".into());
+            field("cell", cell(&self.cell), cell(&other.cell))
         })
     }
 }
@@ -400,6 +407,7 @@ mod tests {
             signature: SignatureParams::default(),
             config_units: "SI".into(),
             config: TestBedConfig::default(),
+            cell: None,
         };
         let l = ["there", "here"];
         assert_eq!(a.difference(&a.clone(), l), None);

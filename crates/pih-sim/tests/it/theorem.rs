@@ -16,9 +16,6 @@ fn quiet(k_s: f64, k_f: f64) -> TestBedConfig {
     cfg.stiffness.translational_damping = [d; 3];
     cfg.contact.foundation_modulus = k_f;
     cfg.trajectory.duration = 40.0;
-    // The theorem is about the controllers: the safety monitor's force limit stays out of it
-    // (the stock controller's force reaches about 160 N).
-    cfg.safety.max_force = 500.0;
     cfg
 }
 
@@ -105,19 +102,23 @@ fn nonlinear_accommodation_settles() {
 }
 
 #[test]
-fn stock_controller_force_keeps_rising() {
+fn stock_controller_force_keeps_rising_until_the_monitor_retracts() {
     let cfg = quiet(2000.0, 7.0e10);
     let f = forces(&cfg, ControllerName::Stock);
-    let n = f.len();
-    let (a, b, c) = (f[n / 2], f[3 * n / 4], f[n - 1]);
-    assert!(b > a + 10.0 && c > b + 10.0, "{a} {b} {c}");
+    let first_over = |level: f64| f.iter().position(|&x| x > level).unwrap();
+    let (a, b) = (first_over(10.0), first_over(30.0));
     // It grows as the reference advances: K_s v per second (series with the stiff contact).
-    let rate = (c - b) / ((n - 1 - 3 * n / 4) as f64 * cfg.timing.dt);
+    let rate = (f[b] - f[a]) / ((b - a) as f64 * cfg.timing.dt);
     let expected = 2000.0 * cfg.trajectory.speed;
     assert!(
         (rate / expected - 1.0).abs() < 0.1,
         "rate {rate} N/s vs {expected}"
     );
+    // Until the safety monitor's force limit, which retracts the peg: the force falls away.
+    let limit = cfg.safety.max_force;
+    let peak = f.iter().copied().fold(0.0, f64::max);
+    assert!(peak > limit && peak < limit + 0.5, "peak {peak} N");
+    assert!(f.last().unwrap().abs() < 1.0, "{}", f.last().unwrap());
 }
 
 #[test]

@@ -122,14 +122,33 @@ fn read(path: &Path) -> Result<Vec<u8>, VisionError> {
     fs::read(path).map_err(io_err(path))
 }
 
-/// Refuses a PNG whose header claims a size beyond [`MAX_IMAGE_SIDE`], before any pixel buffer
-/// is allocated.
-fn check_size(path: &Path, info: &png::Info<'_>) -> Result<(), VisionError> {
+/// Most bytes deflate can expand one compressed byte into (its longest match, 258 bytes, costs at
+/// least two bits), rounded up.
+const MAX_INFLATE_RATIO: usize = 1032;
+
+/// Refuses a PNG whose header claims a size beyond [`MAX_IMAGE_SIDE`], or more pixels than its
+/// `file_len` bytes could hold compressed, before any pixel buffer is allocated.
+fn check_size(
+    path: &Path,
+    reader: &png::Reader<&[u8]>,
+    file_len: usize,
+) -> Result<(), VisionError> {
+    let info = reader.info();
     let (w, h) = (info.width, info.height);
     if w == 0 || h == 0 || w > MAX_IMAGE_SIDE || h > MAX_IMAGE_SIDE {
         return Err(format_err(
             path,
             format!("{w}×{h} pixels: each side must be 1 to {MAX_IMAGE_SIDE}"),
+        ));
+    }
+    let decoded = reader.output_buffer_size();
+    if decoded > MAX_INFLATE_RATIO * file_len + 4096 {
+        return Err(format_err(
+            path,
+            format!(
+                "{w}×{h} pixels need {decoded} bytes, more than a {file_len}-byte file can hold \
+                 (deflate expands a byte at most {MAX_INFLATE_RATIO} times)"
+            ),
         ));
     }
     Ok(())
@@ -143,7 +162,7 @@ pub fn read_color_png(path: &Path) -> Result<RgbImage, VisionError> {
     let mut reader = dec
         .read_info()
         .map_err(|e| format_err(path, format!("not a readable PNG: {e}")))?;
-    check_size(path, reader.info())?;
+    check_size(path, &reader, bytes.len())?;
     let mut buf = vec![0; reader.output_buffer_size()];
     let info = reader
         .next_frame(&mut buf)
@@ -179,7 +198,7 @@ pub fn read_depth_png(path: &Path, unit_m: f64) -> Result<(u32, u32, Vec<f32>), 
     let mut reader = dec
         .read_info()
         .map_err(|e| format_err(path, format!("not a readable PNG: {e}")))?;
-    check_size(path, reader.info())?;
+    check_size(path, &reader, bytes.len())?;
     let mut buf = vec![0; reader.output_buffer_size()];
     let info = reader
         .next_frame(&mut buf)

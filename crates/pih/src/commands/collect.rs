@@ -2,7 +2,7 @@
 //! of a sharded one.
 
 use pih_core::Validate;
-use pih_lab::collect::{CollectParams, CollectReport, collect};
+use pih_lab::collect::{CollectParams, CollectReport, collect_on};
 use pih_lab::formats::folder::{EPISODES_DIR, META_FILE, SIGNATURES_FILE};
 use pih_lab::merge::merge;
 
@@ -14,7 +14,8 @@ use crate::progress::Bars;
 /// Runs `pih collect`; returns the text for standard output.
 pub fn run(args: &CollectArgs) -> Result<String, CliError> {
     // Every input is checked before anything is written.
-    let config = crate::input::load_config(args.config.as_deref())?;
+    let (config, cell) = crate::input::load_config_and_cell(args.config.as_deref())?;
+    let cell = input::cell_choice(&cell, args.robot.as_deref(), args.ft.as_deref())?;
     let range_mm = input::range_mm(&args.range_mm)?;
     let shard = args
         .shard
@@ -33,7 +34,7 @@ pub fn run(args: &CollectArgs) -> Result<String, CliError> {
         threads: args.threads.map(|t| t as usize),
     }
     .check()?;
-    let report = collect(&params, &args.out, &Bars)?;
+    let report = collect_on(&params, &cell, &args.out, &Bars)?;
     Ok(summary(&report))
 }
 

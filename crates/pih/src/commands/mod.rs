@@ -2,6 +2,7 @@
 //! calls `pih_lab`, and words the result for standard output.
 
 pub mod bench;
+pub mod cell;
 pub mod collect;
 pub mod config;
 pub mod convergence;

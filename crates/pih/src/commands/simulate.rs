@@ -1,4 +1,5 @@
-//! `pih simulate`: insertion attempts on the simulated test bed, their trace, summary and plots.
+//! `pih simulate`: insertion attempts on the simulated test bed (or on a real cell with
+//! `--robot` and `--ft`), their trace, summary and plots.
 
 use std::fmt::Write as _;
 
@@ -13,8 +14,11 @@ use crate::input::MisalignmentMm;
 pub fn run(args: &SimulateArgs) -> Result<String, CliError> {
     // Every input is checked before anything is written.
     let m = MisalignmentMm::parse(&args.misalignment_mm)?;
+    let (config, cell) = crate::input::load_config_and_cell(args.config.as_deref())?;
+    let cell = crate::input::cell_choice(&cell, args.robot.as_deref(), args.ft.as_deref())?;
     let params = SimulateParams {
-        config: crate::input::load_config(args.config.as_deref())?,
+        config,
+        cell,
         controllers: match args.controller {
             Some(c) => vec![c],
             None => ControllerName::ALL.to_vec(),

@@ -31,11 +31,12 @@ pub fn run(args: &SweepArgs) -> Result<String, CliError> {
     for (name, c) in &s.controllers {
         let _ = writeln!(
             text,
-            "  {:<9} drawn {:>7}, refused {:>6}, failed {:>4}, theory {:>7}, limit {:>6}, \
-             violations {}, peak/bound median {:.3} max {:.3}",
+            "  {:<9} attempts {:>7} ({} draws refused, {} gave up), failed {:>3}, theory {:>7}, \
+             limit {:>6}, violations {}, peak/bound median {:.3} max {:.3}",
             name.as_str(),
-            c.drawn,
-            c.refused,
+            c.attempts,
+            c.refused_draws,
+            c.gave_up,
             c.failed,
             c.theory,
             c.limit,
@@ -45,7 +46,7 @@ pub fn run(args: &SweepArgs) -> Result<String, CliError> {
         );
     }
     for (reason, n) in s.refusals.iter().take(5) {
-        let _ = writeln!(text, "  refused {n:>7}: {reason}");
+        let _ = writeln!(text, "  draws refused {n:>7}: {reason}");
     }
     for (reason, n) in s.failures.iter().take(5) {
         let _ = writeln!(text, "  failed  {n:>7}: {reason}");

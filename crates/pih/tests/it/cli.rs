@@ -7,7 +7,9 @@ use std::path::Path;
 use pih_sim::TestBedConfig;
 use serde_json::Value;
 
-use crate::common::{assert_png, assert_svg, input_error, json, pih, scratch, stderr, stdout};
+use crate::common::{
+    assert_png, assert_svg, input_error, json, ok, pih, s, scratch, stderr, stdout,
+};
 
 fn simulate(dir: &Path, controller: &str, misalignment: &str) -> Value {
     let out_dir = dir.to_str().unwrap();
@@ -276,8 +278,25 @@ fn config_prints_the_default_which_parses_back() {
     assert!(out.status.success());
     let text = stdout(&out);
     assert!(text.starts_with('#') && text.lines().next().unwrap().contains("SI"));
-    let cfg = TestBedConfig::from_toml(&text).unwrap();
+    let dir = scratch(module_path!(), "config");
+    let path = dir.join("default.toml");
+    std::fs::write(&path, &text).unwrap();
+    let (cfg, cell) = pih_lab::config::load_both(Some(&path)).unwrap();
     assert_eq!(*cfg, TestBedConfig::default());
+    assert_eq!(*cell, pih_cell::CellParams::default());
+    // The file works as --config, [cell] section and all.
+    let out = dir.join("sim");
+    ok(&[
+        "simulate",
+        "--controller",
+        "linear",
+        "--misalignment-mm",
+        "0,0",
+        "--config",
+        s(&path),
+        "--out",
+        s(&out),
+    ]);
 }
 
 #[test]

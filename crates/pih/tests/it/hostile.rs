@@ -366,6 +366,13 @@ fn image_sizes_are_checked_before_anything_is_allocated() {
     assert!(fs::metadata(&big).unwrap().len() < 100);
     let err = input_error(&detect_args(s(&big), s(&depth), s(&camera)));
     assert!(err.contains("60000") && err.contains("big.png"), "{err}");
+    // Within the side limit, but more pixels than its few bytes could inflate to.
+    fs::write(&big, lying_png(8000, 8000)).unwrap();
+    let err = input_error(&detect_args(s(&big), s(&depth), s(&camera)));
+    assert!(
+        err.contains("8000×8000") && err.contains("deflate"),
+        "{err}"
+    );
 }
 
 #[test]

@@ -1,0 +1,78 @@
+//! `pih cell emulate`: the simulated test bed behind the real cell's protocols.
+
+use std::fmt::Write as _;
+use std::io::Write as _;
+
+use pih_cell::{Emulator, EmulatorParams};
+use pih_core::Validate;
+
+use crate::cli::{CellArgs, CellCommand, EmulateArgs};
+use crate::error::CliError;
+use crate::input::MisalignmentMm;
+
+/// Runs the command; returns the text for standard output.
+pub fn run(args: &CellArgs) -> Result<String, CliError> {
+    match &args.command {
+        CellCommand::Emulate(a) => emulate(a),
+    }
+}
+
+fn emulate(args: &EmulateArgs) -> Result<String, CliError> {
+    let m = MisalignmentMm::parse(&args.misalignment_mm)?;
+    let address = |flag: &'static str, text: &str| {
+        text.parse().map_err(|_| {
+            CliError::usage(
+                flag,
+                text,
+                "IP:PORT, e.g. 127.0.0.1:10000 (port 0: any free one)",
+            )
+        })
+    };
+    if !(0.1..=3600.0).contains(&args.idle_timeout) {
+        return Err(CliError::usage(
+            "--idle-timeout",
+            args.idle_timeout,
+            "seconds in [0.1, 3600]",
+        ));
+    }
+    let (testbed, cell) = crate::input::load_config_and_cell(args.config.as_deref())?;
+    let params = EmulatorParams {
+        robot: address("--melfa", &args.melfa)?,
+        sensor: address("--ft", &args.ft)?,
+        testbed: *testbed,
+        misalignment_mm: [m.x, m.y],
+        seed: args.seed,
+        frames: cell.frames,
+        sensor_mapping: cell.sensor_mapping,
+        idle_timeout: args.idle_timeout,
+        ..EmulatorParams::default()
+    }
+    .check()
+    .map_err(pih_lab::LabError::from)?;
+    let emulator = Emulator::bind(&params).map_err(pih_lab::LabError::from)?;
+    // The addresses first, on their own line and flushed: a client (or a test) reads them.
+    let mut out = std::io::stdout();
+    let _ = writeln!(
+        out,
+        "robot {} sensor {}",
+        emulator.robot_addr(),
+        emulator.sensor_addr()
+    );
+    let _ = out.flush();
+    let stop = crate::interrupt::flag();
+    let report = emulator.run(&stop).map_err(pih_lab::LabError::from)?;
+    let mut text = String::new();
+    let _ = writeln!(
+        text,
+        "session ended ({:?}): {} moves, {} nulls, {} replies, {} sensor records, {} datagrams ignored, {} overruns, largest excursion {:.3} mm",
+        report.reason,
+        report.moves,
+        report.nulls,
+        report.replies,
+        report.records,
+        report.ignored,
+        report.overruns,
+        report.max_excursion_mm
+    );
+    Ok(text)
+}
