@@ -62,12 +62,13 @@ impl Histogram {
         self.max
     }
 
-    /// Count, p50, p99, max and mean.
+    /// Count, p50, p99, p99.9, max and mean.
     pub fn summary(&self) -> Summary {
         Summary {
             count: self.count,
             p50: self.quantile(0.5),
             p99: self.quantile(0.99),
+            p999: self.quantile(0.999),
             max: self.max,
             mean: if self.count == 0 {
                 0.0
@@ -87,6 +88,8 @@ pub struct Summary {
     pub p50: f64,
     /// 99th percentile, s.
     pub p99: f64,
+    /// 99.9th percentile, s.
+    pub p999: f64,
     /// Largest, s.
     pub max: f64,
     /// Mean, s.
@@ -97,9 +100,10 @@ impl fmt::Display for Summary {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(
             f,
-            "p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms (n = {})",
+            "p50 {:.3} ms, p99 {:.3} ms, p99.9 {:.3} ms, max {:.3} ms (n = {})",
             self.p50 * 1e3,
             self.p99 * 1e3,
+            self.p999 * 1e3,
             self.max * 1e3,
             self.count
         )

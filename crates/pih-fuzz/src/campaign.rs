@@ -93,6 +93,17 @@ pub fn run(
     seed: u64,
     tick: &mut dyn FnMut(u64),
 ) -> Result<Report, String> {
+    run_range(target, 0..inputs, seed, tick)
+}
+
+/// [`run`] for the inputs `range` only (to rerun the neighbourhood of a finding).
+pub fn run_range(
+    target: Target,
+    range: std::ops::Range<u64>,
+    seed: u64,
+    tick: &mut dyn FnMut(u64),
+) -> Result<Report, String> {
+    let inputs = range.end.saturating_sub(range.start);
     let scratch = Scratch::new(target).map_err(|e| format!("scratch folder: {e}"))?;
     let mutator = mutator(target, seed, &scratch)?;
     let started = Instant::now();
@@ -110,7 +121,7 @@ pub fn run(
     let mut refusals = std::collections::BTreeMap::<String, u64>::new();
     let hook = panic::take_hook();
     panic::set_hook(Box::new(|_| {}));
-    for i in 0..inputs {
+    for (done, i) in range.enumerate() {
         let mut input = mutator.input(i);
         target.fixup(&mut input);
         let base = alloc::live();
@@ -143,7 +154,7 @@ pub fn run(
                 input,
             });
         }
-        tick(i + 1);
+        tick(done as u64 + 1);
     }
     panic::set_hook(hook);
     report.seconds = started.elapsed().as_secs_f64();

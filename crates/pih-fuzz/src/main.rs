@@ -7,6 +7,9 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant};
 
 use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -26,6 +29,16 @@ struct Args {
     /// Inputs per target, the seeds included.
     #[arg(long, default_value_t = 100_000)]
     inputs: u64,
+    /// Index of the first input (to rerun the neighbourhood of a finding).
+    #[arg(long, default_value_t = 0)]
+    first: u64,
+    /// An input that runs longer than this is a finding: its index is printed and the run ends
+    /// (exit code 3), s.
+    #[arg(long, default_value_t = 10.0)]
+    timeout_s: f64,
+    /// Write input I of each target (as run, after its fixup) to --out instead of running.
+    #[arg(long, value_name = "I")]
+    save_input: Option<u64>,
     /// Seed of the mutations.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -46,6 +59,9 @@ fn main() -> ExitCode {
     } else {
         args.target.clone()
     };
+    if let Some(i) = args.save_input {
+        return save_inputs(&targets, i, &args);
+    }
     let mut broken = 0;
     for target in targets {
         let bar = ProgressBar::new(args.inputs).with_style(
@@ -54,11 +70,15 @@ fn main() -> ExitCode {
                 .progress_chars("=> "),
         );
         bar.set_prefix(target.to_string());
-        let report = campaign::run(target, args.inputs, args.seed, &mut |n| {
+        let range = args.first..args.first.saturating_add(args.inputs);
+        let watch = watchdog(target, args.first, args.timeout_s);
+        let report = campaign::run_range(target, range, args.seed, &mut |n| {
+            watch.store(n, Ordering::Relaxed);
             if n % 256 == 0 {
                 bar.set_position(n);
             }
         });
+        watch.store(u64::MAX, Ordering::Relaxed);
         bar.finish_and_clear();
         let report = match report {
             Ok(r) => r,
@@ -96,4 +116,57 @@ fn main() -> ExitCode {
     } else {
         ExitCode::SUCCESS
     }
+}
+
+/// A thread that ends the process when the count in the returned cell stops moving for
+/// `timeout_s` (u64::MAX: the campaign is over).
+fn watchdog(target: Target, first: u64, timeout_s: f64) -> Arc<AtomicU64> {
+    let done = Arc::new(AtomicU64::new(0));
+    let seen = done.clone();
+    std::thread::spawn(move || {
+        let mut last = (0, Instant::now());
+        loop {
+            std::thread::sleep(Duration::from_millis(100));
+            let n = seen.load(Ordering::Relaxed);
+            if n == u64::MAX {
+                return;
+            }
+            if n != last.0 {
+                last = (n, Instant::now());
+            } else if last.1.elapsed().as_secs_f64() > timeout_s {
+                let i = first + n;
+                eprintln!(
+                    "finding: {target} input {i} ran for more than {timeout_s} s (rerun it alone \
+                     with --target {target} --save-input {i})"
+                );
+                std::process::exit(3);
+            }
+        }
+    });
+    done
+}
+
+fn save_inputs(targets: &[Target], i: u64, args: &Args) -> ExitCode {
+    for &target in targets {
+        let saved = campaign::Scratch::new(target)
+            .map_err(|e| e.to_string())
+            .and_then(|scratch| campaign::mutator(target, args.seed, &scratch))
+            .and_then(|m| {
+                let mut input = m.input(i);
+                target.fixup(&mut input);
+                let path = args.out.join(format!("{target}-{i}.bin"));
+                std::fs::create_dir_all(&args.out)
+                    .and_then(|()| std::fs::write(&path, &input))
+                    .map_err(|e| e.to_string())?;
+                Ok(path)
+            });
+        match saved {
+            Ok(path) => println!("wrote {}", path.display()),
+            Err(e) => {
+                eprintln!("error: {target}: {e}");
+                return ExitCode::from(2);
+            }
+        }
+    }
+    ExitCode::SUCCESS
 }

@@ -30,6 +30,6 @@ pub use policy::{Action, Correction, PolicyRun, PolicyState, TrialOutcome, run_p
 pub use predictor::{MisalignmentPrediction, MisalignmentPredictor};
 pub use trials::{
     CorrectionRecord, InsertParams, InsertReport, PeakForce, TrialRecord, Z_95, plan_trial,
-    run_in_simulation, run_trial, run_trials, summarise, wilson_interval,
+    run_in_simulation, run_trial, run_trial_with, run_trials, summarise, wilson_interval,
 };
 pub use vision::VisionEstimator;

@@ -117,6 +117,9 @@ pub struct PolicyRun {
     pub max_force_rise_n: f64,
     /// The measured tip position at the end, W, m.
     pub final_tip_m: [f64; 3],
+    /// The last command sent (W; m, rotation vector in rad): where a real cell's next move
+    /// starts from.
+    pub final_command: Vector6<f64>,
 }
 
 /// What the policy asks of the next control cycle.
@@ -405,6 +408,7 @@ impl PolicyState {
         let last = self.last;
         let end = last.map_or(self.t0, |s| s.t + self.dt);
         let tip = last.map_or(Vector6::zeros(), |s| s.pose);
+        let command = last.map_or(Vector6::zeros(), |s| s.command);
         PolicyRun {
             outcome: self.outcome.unwrap_or(TrialOutcome::Timeout),
             corrections: self.corrections,
@@ -419,6 +423,7 @@ impl PolicyState {
             safety: self.safety,
             max_force_rise_n: self.max_rise,
             final_tip_m: [tip.x, tip.y, tip.z],
+            final_command: command,
         }
     }
 }

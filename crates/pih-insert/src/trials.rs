@@ -239,13 +239,27 @@ pub fn plan_trial(
     Ok((placement, sensor_seed, estimate))
 }
 
-/// Runs trial `index` of a run seeded with `seed`.
+/// Runs trial `index` of a run seeded with `seed` on the simulated test bed.
 pub fn run_trial(
     params: &Valid<InsertParams>,
     predictor: &dyn MisalignmentPredictor,
     estimator: &dyn HoleEstimator,
     seed: u64,
     index: u64,
+) -> Result<TrialRecord, InsertError> {
+    let mut simulate = |e, sensor_seed| run_in_simulation(params, predictor, e, sensor_seed);
+    run_trial_with(params, estimator, seed, index, &mut simulate)
+}
+
+/// Trial `index` of a run seeded with `seed`, its attempt run by `attempt` from the initial
+/// misalignment (estimate − truth, m) with the trial's sensor seed: the simulation, or a real
+/// cell whose peg is put at that misalignment from its taught hole.
+pub fn run_trial_with(
+    params: &Valid<InsertParams>,
+    estimator: &dyn HoleEstimator,
+    seed: u64,
+    index: u64,
+    attempt: &mut dyn FnMut(Vector2<f64>, u64) -> Result<PolicyRun, InsertError>,
 ) -> Result<TrialRecord, InsertError> {
     let (placement, sensor_seed, estimate) = plan_trial(&params.area, estimator, seed, index)?;
     let Some(est) = estimate else {
@@ -266,7 +280,7 @@ pub fn run_trial(
     // The plant works in the hole's frame (axes of W; the plate is axisymmetric), so the
     // policy's path is in H already.
     let e: Vector2<f64> = est.position() - placement.position();
-    let run = run_in_simulation(params, predictor, e, sensor_seed)?;
+    let run = attempt(e, sensor_seed)?;
     Ok(TrialRecord {
         trial: index,
         placement,

@@ -95,6 +95,39 @@ impl RealSetup {
     }
 }
 
+/// The file `pih cell teach` writes beside the configuration, read with it by
+/// [`crate::config::load_both`]: `[cell.frames] taught_hole_mm = [x, y, z]`.
+pub const TAUGHT_FILE: &str = "taught_hole.toml";
+
+/// Teaches the hole: with the peg jogged into the hole, centred by its walls, its tip `depth`
+/// (m) below the hole's top, reads the pose the robot reports for `seconds` (NULL packets only:
+/// nothing moves) and returns the hole's top in the robot's base frame, mm (the mean tip
+/// position, raised by `depth` along the base's z, W's axis).
+pub fn teach(setup: &RealSetup, seconds: f64, depth: f64) -> Result<[f64; 3], LabError> {
+    let mut cell = setup.connect()?;
+    let hole = nalgebra::Vector3::from(setup.params.frames.taught_hole_mm) * 1e-3;
+    let cycles = ((seconds / cell.period()).ceil() as usize).max(1);
+    let mut sum = Vector3::zeros();
+    for _ in 0..cycles {
+        let m = cell.measure().map_err(|e| LabError::Cell(e.into()))?;
+        // W is the base frame moved to the configured hole: the base position is W's plus it.
+        sum += m.position + hole;
+    }
+    cell.close();
+    let top = sum / cycles as f64 + Vector3::new(0.0, 0.0, depth);
+    Ok([top.x * 1e3, top.y * 1e3, top.z * 1e3])
+}
+
+/// The contents of [`TAUGHT_FILE`] for the hole's top at `hole_mm` (base frame, mm).
+pub fn taught_toml(hole_mm: [f64; 3]) -> String {
+    let [x, y, z] = hole_mm;
+    format!(
+        "# Written by `pih cell teach`: the hole's top in the robot's base frame, mm. Read with\n\
+         # the configuration beside it, in place of its [cell.frames] taught_hole_mm.\n\
+         [cell.frames]\ntaught_hole_mm = [{x:.4}, {y:.4}, {z:.4}]\n"
+    )
+}
+
 /// Time the peg is held still at the end of [`reposition`], s: the arm's lag behind its command
 /// settles before the next attempt measures where it starts.
 pub const SETTLE_TIME: f64 = 0.5;

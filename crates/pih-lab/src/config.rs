@@ -52,7 +52,10 @@ pub fn load_both(
     };
     let Some(section) = table.remove(CELL_SECTION) else {
         let testbed = TestBedConfig::from_toml(&text).map_err(|e| config(e.to_string()))?;
-        return Ok((testbed, CellParams::default().check()?));
+        let cell = taught(path, CellParams::default())?
+            .check()
+            .map_err(|e| config(format!("[{CELL_SECTION}] {e}")))?;
+        return Ok((testbed, cell));
     };
     let cell: CellParams = section.try_into().map_err(|e: toml::de::Error| {
         config(format!("[{CELL_SECTION}]: {}", e.message().trim()))
@@ -62,10 +65,40 @@ pub fn load_both(
         .try_into()
         .map_err(|e: toml::de::Error| config(e.message().trim().to_string()))?;
     let testbed = testbed.check().map_err(|e| config(e.to_string()))?;
-    let cell = cell
+    let cell = taught(path, cell)?
         .check()
         .map_err(|e| config(format!("[{CELL_SECTION}] {e}")))?;
     Ok((testbed, cell))
+}
+
+/// `cell` with the hole taught by `pih cell teach` ([`crate::cell::TAUGHT_FILE`] beside the
+/// configuration `path`), if there is one.
+fn taught(path: &Path, mut cell: CellParams) -> Result<CellParams, LabError> {
+    #[derive(serde::Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct Taught {
+        cell: TaughtCell,
+    }
+    #[derive(serde::Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct TaughtCell {
+        frames: TaughtFrames,
+    }
+    #[derive(serde::Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct TaughtFrames {
+        taught_hole_mm: [f64; 3],
+    }
+    let file = path.with_file_name(crate::cell::TAUGHT_FILE);
+    let Ok(text) = std::fs::read_to_string(&file) else {
+        return Ok(cell);
+    };
+    let t: Taught = toml::from_str(&text).map_err(|e| LabError::Config {
+        path: file.clone(),
+        message: e.message().trim().to_string(),
+    })?;
+    cell.frames.taught_hole_mm = t.cell.frames.taught_hole_mm;
+    Ok(cell)
 }
 
 /// The default configuration as a TOML document, with a header saying its units, the real

@@ -3,21 +3,28 @@
 //! policy correct the misalignment with the models of [`crate::train`]. Writes `insert.json`
 //! (the report), `run.json` (what was run, defaults filled in), and the corrective paths of all
 //! trials in the hole's x-y plane (`paths.png`, `paths.svg`).
+//!
+//! On a real cell ([`insert_on`]) the trials run one after another in one session; each puts the
+//! peg at its trial's initial misalignment (the estimator's error) from the taught hole
+//! ([`crate::cell::reposition`]) and runs the policy from there. Only the noisy estimator applies
+//! there: the camera estimators look at the simulated scene.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use pih_control::Accommodation;
+use nalgebra::Vector3;
+use pih_control::{Accommodation, AnyController, ControlCycle, ControllerKind, ToolLoad};
 use pih_core::params::ensure;
 use pih_core::{Valid, Validate, files};
 use pih_insert::{
     HoleEstimator, InsertParams, InsertReport, NoisyEstimator, PolicyParams, VisionEstimator,
-    WorkArea, run_trials,
+    WorkArea, run_policy, run_trial_with, run_trials, summarise,
 };
 use pih_sim::TestBedConfig;
 use pih_vision::{CameraParams, DetectParams, HoleDetector, SceneParams};
 use serde::{Deserialize, Serialize};
 
+use crate::cell::{CellChoice, RealSetup, reposition};
 use crate::error::{LabError, one_line};
 use crate::figures;
 use crate::progress::{Progress, TaskKind};
@@ -212,14 +219,37 @@ fn estimator(
     }
 }
 
-/// Runs the experiment and writes its files into `out`.
+/// Runs the experiment on the simulated test bed and writes its files into `out`.
 pub fn insert(
     experiment: &Experiment,
     out: &Path,
     progress: &dyn Progress,
 ) -> Result<ExperimentReport, LabError> {
+    insert_on(experiment, &CellChoice::Simulated, out, progress)
+}
+
+/// Runs the experiment on `cell` and writes its files into `out`.
+pub fn insert_on(
+    experiment: &Experiment,
+    cell: &CellChoice,
+    out: &Path,
+    progress: &dyn Progress,
+) -> Result<ExperimentReport, LabError> {
     // Every input is checked before anything runs or is written.
-    let config = &experiment.config;
+    let config = &match cell {
+        CellChoice::Simulated => experiment.config,
+        CellChoice::Real(setup) => {
+            if experiment.estimator.kind != EstimatorKind::Noisy {
+                return Err(pih_core::InvalidParameter::new(
+                    "estimator",
+                    experiment.estimator.kind.as_str(),
+                    "noisy on a real cell (the camera estimators look at the simulated scene)",
+                )
+                .into());
+            }
+            setup.config(&experiment.config)?
+        }
+    };
     let controller = config.controllers.kind(experiment.controller.controller());
     let (estimator, camera_area) = estimator(&experiment.estimator)?;
     let file = experiment.policy;
@@ -244,16 +274,29 @@ pub fn insert(
 
     let started = Instant::now();
     let task = progress.task(TaskKind::Episodes, Some(experiment.trials), 0);
-    let report = pool.install(|| {
-        run_trials(
-            &params,
-            &model,
-            estimator.as_ref(),
-            experiment.trials,
-            experiment.seed,
-            &|| task.advance(1),
-        )
-    })?;
+    let report = match cell {
+        CellChoice::Simulated => pool.install(|| {
+            run_trials(
+                &params,
+                &model,
+                estimator.as_ref(),
+                experiment.trials,
+                experiment.seed,
+                &|| task.advance(1),
+            )
+        })?,
+        CellChoice::Real(setup) => {
+            let records = on_real_cell(
+                setup,
+                &params,
+                &model,
+                estimator.as_ref(),
+                experiment,
+                &|| task.advance(1),
+            )?;
+            summarise(&params, estimator.name(), experiment.seed, records)
+        }
+    };
     drop(task);
     let wall_time_s = started.elapsed().as_secs_f64();
 
@@ -290,6 +333,45 @@ pub fn insert(
         wall_time_s,
         threads: pool.current_num_threads(),
     })
+}
+
+/// The trials of `experiment` one after another in one session on the real cell of `setup`.
+fn on_real_cell(
+    setup: &RealSetup,
+    params: &Valid<InsertParams>,
+    model: &pih_learn::MisalignmentModel,
+    estimator: &dyn HoleEstimator,
+    experiment: &Experiment,
+    done: &dyn Fn(),
+) -> Result<Vec<pih_insert::TrialRecord>, LabError> {
+    let config: Valid<TestBedConfig> = params.part();
+    let trajectory = config.part();
+    let tool: Valid<ToolLoad> = config.part();
+    let safety = setup.safety(&config)?;
+    let mut cell = setup.connect()?;
+    let mut last_command = None;
+    let mut records = Vec::with_capacity(experiment.trials as usize);
+    for i in 0..experiment.trials {
+        let mut attempt = |e: nalgebra::Vector2<f64>, _sensor_seed| {
+            let start = Vector3::new(e.x, e.y, config.trajectory.start_height);
+            let speed = config.safety.retract_speed;
+            reposition(&mut cell, last_command, start, speed, safety.max_step)?;
+            let controller = AnyController::new(&params.part::<ControllerKind>());
+            let cycle = ControlCycle::start(&mut cell, controller, &trajectory, &tool, &safety)?;
+            let run = run_policy(cycle, &params.part(), &config.trajectory, model)?;
+            last_command = Some(run.final_command);
+            Ok(run)
+        };
+        records.push(run_trial_with(
+            params,
+            estimator,
+            experiment.seed,
+            i,
+            &mut attempt,
+        )?);
+        done();
+    }
+    Ok(records)
 }
 
 #[cfg(test)]

@@ -43,6 +43,8 @@ pub struct SimulatedAttempt {
     pub written: Vec<PathBuf>,
     /// Curves of fx, fy, fz, mx, my, mz against t (N, N·m; s).
     pub wrench: [Envelope; 6],
+    /// On a real cell: the period of its cycles and our compute time in each.
+    pub cycle_stats: Option<pih_cell::CycleStats>,
 }
 
 /// What a simulation wrote.
@@ -116,10 +118,18 @@ fn attempt(
             let trajectory: Valid<TrajectoryParams> = cfg.part();
             let tool: Valid<ToolLoad> = cfg.part();
             let safety = setup.safety(&cfg)?;
-            let cell = setup.connect()?;
-            let episode = Episode::start(cell, controller(&cfg, name), &trajectory, &tool, &safety)
-                .map_err(|e| LabError::Cell(e.into()))?;
-            record(params, &cfg, name, episode, dir)
+            let mut cell = setup.connect()?;
+            let episode = Episode::start(
+                &mut cell,
+                controller(&cfg, name),
+                &trajectory,
+                &tool,
+                &safety,
+            )
+            .map_err(|e| LabError::Cell(e.into()))?;
+            let mut attempt = record(params, &cfg, name, episode, dir)?;
+            attempt.cycle_stats = Some(cell.cycle_stats());
+            Ok(attempt)
         }
     }
 }
@@ -166,5 +176,6 @@ fn record<C: Cell>(
         outcome,
         written: vec![trace_path, summary_path, png, svg],
         wrench,
+        cycle_stats: None,
     })
 }

@@ -237,6 +237,10 @@ pub const MAX_CONTACT_STEP_STIFFNESS: f64 = 2000.0;
 /// Deepest the peg may sink into the plate under the force limit, m: half the depth at which
 /// the simulation calls a tip inside the material a failure (1 mm).
 pub const MAX_SINK_AT_LIMIT: f64 = 5e-4;
+/// Most control periods the robot's lag behind its command (damping over stiffness, c/K, per
+/// axis) may span: a slower arm is no stiffness controller, and the loop's stability check grows
+/// with the cube of its delay.
+pub const MAX_ROBOT_LAG_CYCLES: f64 = 100.0;
 
 /// Most samples the contact model may hold: the peg's surface at the chosen resolution (a bound
 /// on the memory a configuration can ask for; the defaults use about 2000).
@@ -421,6 +425,7 @@ impl Validate for TestBedConfig {
             "at most a tenth of contact.resolution per control period (speed·dt ≤ 0.1·resolution)",
         )?;
         self.controllers.validate()?;
+        self.check_robot_lag()?;
         self.check_linear_stability()?;
         self.safety.validate()?;
         self.check_impact()?;
@@ -512,6 +517,31 @@ impl TestBedConfig {
     /// The linear controller's loop on each axis, K_a·K_s with the robot's stiffness (the
     /// contact, in series, only lowers it) and the loop's delay ([`Self::loop_delay`]), must
     /// settle ([`bounds::linear_loop_is_stable`]).
+    /// The robot's lag c/K on every axis is at most [`MAX_ROBOT_LAG_CYCLES`] control periods.
+    fn check_robot_lag(&self) -> Result<(), InvalidParameter> {
+        let s = &self.stiffness;
+        let (k, c) = (
+            s.translational.iter().chain(&s.rotational),
+            s.translational_damping.iter().chain(&s.rotational_damping),
+        );
+        let names = ["translational_damping", "rotational_damping"];
+        for (i, (&k, &c)) in k.zip(c).enumerate() {
+            let lag = c / k / self.timing.dt;
+            ensure(
+                lag <= MAX_ROBOT_LAG_CYCLES,
+                format!("stiffness.{}[{}]", names[i / 3], i % 3),
+                c,
+                format!(
+                    "at most {MAX_ROBOT_LAG_CYCLES} control periods of lag behind the command \
+                     (damping / stiffness ≤ {:.4} s here; it is {:.4} s)",
+                    MAX_ROBOT_LAG_CYCLES * self.timing.dt,
+                    c / k
+                ),
+            )?;
+        }
+        Ok(())
+    }
+
     fn check_linear_stability(&self) -> Result<(), InvalidParameter> {
         let l = &self.controllers.linear;
         let stiffness = self

@@ -162,6 +162,34 @@ pub enum CellCommand {
     /// the test bed's control period, for one session (until the client's END, Ctrl-C or
     /// --idle-timeout of silence). Prints `robot ADDR sensor ADDR` first.
     Emulate(EmulateArgs),
+    /// Teach the hole: with the peg jogged into the hole (centred by its walls), read the pose
+    /// the robot reports (nothing moves) and write taught_hole.toml beside --config; commands
+    /// with that --config then take it as [cell.frames] taught_hole_mm.
+    Teach(TeachArgs),
+}
+
+/// Arguments of `pih cell teach`.
+#[derive(Debug, Args)]
+pub struct TeachArgs {
+    /// The robot's MELFA real-time external control address, melfa://HOST[:PORT].
+    #[arg(long, value_name = "URL")]
+    pub robot: String,
+
+    /// The wrist sensor's RDT address, netft://HOST[:PORT] (the session needs its stream).
+    #[arg(long, value_name = "URL")]
+    pub ft: String,
+
+    /// The configuration the taught hole goes with; taught_hole.toml is written beside it.
+    #[arg(long, value_name = "FILE")]
+    pub config: PathBuf,
+
+    /// How far the peg's tip is below the hole's top, mm (0 to 100).
+    #[arg(long, value_name = "D", default_value_t = 0.0)]
+    pub depth_mm: f64,
+
+    /// How long to average the reported pose, s (0.01 to 60).
+    #[arg(long, value_name = "S", default_value_t = 1.0)]
+    pub seconds: f64,
 }
 
 /// Arguments of `pih cell emulate`.
@@ -638,4 +666,14 @@ pub struct InsertArgs {
     /// Output folder: insert.json, run.json, paths.png, paths.svg.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
+
+    /// Run the trials on a real arm (melfa://HOST[:PORT]) instead of the simulation, one after
+    /// another in one session: each puts the peg at its trial's initial misalignment (the noisy
+    /// estimator's error) from the taught hole. Needs --ft and the noisy estimator.
+    #[arg(long, value_name = "URL", requires = "ft")]
+    pub robot: Option<String>,
+
+    /// The real wrist sensor (netft://HOST[:PORT]). Needs --robot.
+    #[arg(long, value_name = "URL", requires = "robot")]
+    pub ft: Option<String>,
 }

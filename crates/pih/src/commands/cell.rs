@@ -6,7 +6,7 @@ use std::io::Write as _;
 use pih_cell::{Emulator, EmulatorParams};
 use pih_core::Validate;
 
-use crate::cli::{CellArgs, CellCommand, EmulateArgs};
+use crate::cli::{CellArgs, CellCommand, EmulateArgs, TeachArgs};
 use crate::error::CliError;
 use crate::input::MisalignmentMm;
 
@@ -14,7 +14,37 @@ use crate::input::MisalignmentMm;
 pub fn run(args: &CellArgs) -> Result<String, CliError> {
     match &args.command {
         CellCommand::Emulate(a) => emulate(a),
+        CellCommand::Teach(a) => teach(a),
     }
+}
+
+fn teach(args: &TeachArgs) -> Result<String, CliError> {
+    if !(args.depth_mm.is_finite() && (0.0..=100.0).contains(&args.depth_mm)) {
+        return Err(CliError::usage(
+            "--depth-mm",
+            args.depth_mm,
+            "millimetres in [0, 100]",
+        ));
+    }
+    if !(args.seconds.is_finite() && (0.01..=60.0).contains(&args.seconds)) {
+        return Err(CliError::usage(
+            "--seconds",
+            args.seconds,
+            "seconds in [0.01, 60]",
+        ));
+    }
+    let (_, cell) = crate::input::load_config_and_cell(Some(&args.config))?;
+    let setup =
+        pih_lab::cell::RealSetup::new(*cell, &args.robot, &args.ft, crate::interrupt::flag())?;
+    let hole = pih_lab::cell::teach(&setup, args.seconds, args.depth_mm * 1e-3)?;
+    let file = args.config.with_file_name(pih_lab::cell::TAUGHT_FILE);
+    pih_core::files::write_bytes(&file, pih_lab::cell::taught_toml(hole).as_bytes())
+        .map_err(pih_lab::LabError::from)?;
+    let [x, y, z] = hole;
+    Ok(format!(
+        "taught the hole's top at ({x:.3}, {y:.3}, {z:.3}) mm in the robot's base frame\nwrote {}\n",
+        file.display()
+    ))
 }
 
 fn emulate(args: &EmulateArgs) -> Result<String, CliError> {

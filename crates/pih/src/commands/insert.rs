@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use pih_insert::{InsertReport, TrialOutcome};
-use pih_lab::insert::{EstimatorChoice, EstimatorKind, Experiment, PolicyFile, insert};
+use pih_lab::insert::{EstimatorChoice, EstimatorKind, Experiment, PolicyFile, insert_on};
 
 use crate::cli::InsertArgs;
 use crate::error::CliError;
@@ -13,7 +13,8 @@ use crate::progress::Bars;
 /// Runs the command; returns the text for standard output.
 pub fn run(args: &InsertArgs) -> Result<String, CliError> {
     // Every input is checked before anything runs or is written.
-    let config = crate::input::load_config(args.config.as_deref())?;
+    let (config, cell) = crate::input::load_config_and_cell(args.config.as_deref())?;
+    let cell = crate::input::cell_choice(&cell, args.robot.as_deref(), args.ft.as_deref())?;
     let mut policy = match &args.policy_config {
         Some(p) => PolicyFile::read(p)?,
         None => PolicyFile::default(),
@@ -52,7 +53,7 @@ pub fn run(args: &InsertArgs) -> Result<String, CliError> {
         // clap bounds --threads to 1..=1024.
         threads: args.threads.map(|t| t as usize),
     };
-    let r = insert(&experiment, &args.out, &Bars)?;
+    let r = insert_on(&experiment, &cell, &args.out, &Bars)?;
     Ok(summary(&r.report, r.wall_time_s, r.threads, &args.out))
 }
 

@@ -64,4 +64,7 @@ fn attempt_lines(text: &mut String, params: &SimulateParams, a: &SimulatedAttemp
         o.steady_wrench[2],
         files.join(", ")
     );
+    if let Some(stats) = &a.cycle_stats {
+        let _ = writeln!(text, "  cycles on the cell: {stats}");
+    }
 }

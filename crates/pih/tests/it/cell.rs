@@ -238,3 +238,71 @@ fn a_silent_robot_ends_the_attempt_with_an_error_naming_it() {
     );
     assert!(!out.join("trace.csv").exists());
 }
+
+#[test]
+fn insertion_trials_over_the_wire_end_as_in_simulation() {
+    let dir = scratch(module_path!(), "insert");
+    let config = dir.join("cell.toml");
+    fs::write(&config, "").unwrap();
+    // The models first: the emulator ends after a few seconds without a client.
+    let models = crate::insert::models();
+    let (mut emulator, robot, ft) = emulator(&config, "1,0");
+    let (wire, sim) = (dir.join("wire"), dir.join("sim"));
+    let common = [
+        "insert",
+        "--controller",
+        "nonlinear",
+        "--trials",
+        "2",
+        "--estimator",
+        "noisy",
+        "--models",
+        s(models),
+        "--config",
+        s(&config),
+    ];
+    let real = ["--robot", &robot, "--ft", &ft, "--out", s(&wire)];
+    let out = pih(&[&common[..], &real].concat());
+    assert!(emulator.wait().unwrap().success());
+    assert!(out.status.success(), "{}", stderr(&out));
+    ok(&[&common[..], &["--out", s(&sim)]].concat());
+    let trials = |d: &Path| -> Vec<(String, u64)> {
+        let v: Value = serde_json::from_slice(&fs::read(d.join("insert.json")).unwrap()).unwrap();
+        let each = v["records"].as_array().unwrap().iter();
+        each.map(|t| (t["outcome"].to_string(), t["corrections"].as_u64().unwrap()))
+            .collect()
+    };
+    assert_eq!(trials(&wire), trials(&sim));
+}
+
+#[test]
+fn teaching_reads_the_reported_pose_and_the_config_takes_it() {
+    let dir = scratch(module_path!(), "teach");
+    let config = dir.join("cell.toml");
+    fs::write(&config, "[trajectory]\nstart_height = 0.003\n").unwrap();
+    let (mut emulator, robot, ft) = emulator(&config, "2,-1");
+    let text = ok(&[
+        "cell",
+        "teach",
+        "--robot",
+        &robot,
+        "--ft",
+        &ft,
+        "--config",
+        s(&config),
+        "--seconds",
+        "0.2",
+    ]);
+    assert!(emulator.wait().unwrap().success());
+    // The emulated tip rests 3 mm above the default hole (400, 0, 200) mm, 2 mm along x and
+    // -1 mm along y: that is where the robot says the tip is, and a depth of 0 teaches it.
+    let taught = fs::read_to_string(dir.join("taught_hole.toml")).unwrap();
+    assert!(text.contains("taught_hole.toml"), "{text}");
+    let (_, cell) = pih_lab::config::load_both(Some(&config)).unwrap();
+    let [x, y, z] = cell.frames.taught_hole_mm;
+    let near = |a: f64, b: f64| (a - b).abs() < 0.01;
+    assert!(
+        near(x, 402.0) && near(y, -1.0) && near(z, 203.0),
+        "{taught}"
+    );
+}

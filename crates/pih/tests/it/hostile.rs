@@ -192,6 +192,13 @@ fn physically_impossible_configs_are_refused_naming_the_field() {
             "[trajectory]\nspeed = 0.04\n",
             "trajectory.speed",
         ),
+        // Found by pih-fuzz: a lag of 9362 cycles made the stability check take minutes and
+        // gigabytes (its companion matrix grows with the delay).
+        (
+            "sluggish",
+            "[stiffness]\ntranslational_damping = [130.0, 130.0, 65536]\n",
+            "stiffness.translational_damping[2]",
+        ),
         (
             "stiff",
             "[contact]\nfoundation_modulus = 1e17\n",

@@ -17,7 +17,7 @@ use pih_sim::{TestBedConfig, controller, plan_episode, start_episode};
 use crate::common::{input_error, json, pih, read, s, scratch, stderr, stdout};
 
 /// A models folder with a model.json fitted on 80 simulated nonlinear-controller signatures.
-fn models() -> &'static Path {
+pub fn models() -> &'static Path {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
         let cfg = TestBedConfig::default().check().unwrap();
