@@ -105,7 +105,7 @@ pub const TAUGHT_FILE: &str = "taught_hole.toml";
 /// position, raised by `depth` along the base's z, W's axis).
 pub fn teach(setup: &RealSetup, seconds: f64, depth: f64) -> Result<[f64; 3], LabError> {
     let mut cell = setup.connect()?;
-    let hole = nalgebra::Vector3::from(setup.params.frames.taught_hole_mm) * 1e-3;
+    let hole = Vector3::from(setup.params.frames.taught_hole_mm) * 1e-3;
     let cycles = ((seconds / cell.period()).ceil() as usize).max(1);
     let mut sum = Vector3::zeros();
     for _ in 0..cycles {
@@ -132,11 +132,16 @@ pub fn taught_toml(hole_mm: [f64; 3]) -> String {
 /// settles before the next attempt measures where it starts.
 pub const SETTLE_TIME: f64 = 0.5;
 
+/// How far above the target the peg crosses, at least, m: the arm lags its command by its
+/// damping over stiffness times the speed (0.65 mm at 10 mm/s with the defaults), and the
+/// crossing must clear the plate with that lag.
+pub const CROSSING_CLEARANCE: f64 = 2e-3;
+
 /// Moves the command of `cell` from `from` (W; the measured pose when None: nothing commanded
-/// yet) to put the peg's tip at `target` (W, m; the orientation kept): up first to the higher of
-/// the two heights, then across, then down, at `speed` (m/s) and at most `max_step` (m) per
-/// cycle, then holds it for [`SETTLE_TIME`]. What a real cell does between the episodes of a
-/// collection.
+/// yet) to put the peg's tip at `target` (W, m; the orientation kept): up first (to
+/// [`CROSSING_CLEARANCE`] above the target, or higher if it is already), then across, then down,
+/// at `speed` (m/s) and at most `max_step` (m) per cycle, then holds it for [`SETTLE_TIME`].
+/// What a real cell does between the episodes of a collection.
 pub fn reposition<C: Cell>(
     cell: &mut C,
     from: Option<Vector6>,
@@ -151,7 +156,7 @@ pub fn reposition<C: Cell>(
         None => cell.measure()?.pose(),
     };
     let here = Vector3::new(command[0], command[1], command[2]);
-    let high = here.z.max(target.z);
+    let high = here.z.max(target.z + CROSSING_CLEARANCE);
     let waypoints = [
         Vector3::new(here.x, here.y, high),
         Vector3::new(target.x, target.y, high),

@@ -51,7 +51,11 @@ fn emulator(config: &Path, misalignment: &str) -> (Child, String, String) {
         .read_line(&mut line)
         .unwrap();
     let words: Vec<&str> = line.split_whitespace().collect();
-    assert!(words.len() == 4 && words[0] == "robot", "{line}");
+    if words.len() != 4 || words[0] != "robot" {
+        let mut err = String::new();
+        let _ = std::io::Read::read_to_string(emulator.stderr.as_mut().unwrap(), &mut err);
+        panic!("the emulator did not start: {line}{err}");
+    }
     assert!(words[1].starts_with("127.0.0.1:") && words[3].starts_with("127.0.0.1:"));
     let (robot, ft) = (
         format!("melfa://{}", words[1]),
@@ -305,4 +309,40 @@ fn teaching_reads_the_reported_pose_and_the_config_takes_it() {
         near(x, 402.0) && near(y, -1.0) && near(z, 203.0),
         "{taught}"
     );
+}
+
+#[test]
+fn a_force_over_the_limit_on_the_wire_retracts() {
+    let dir = scratch(module_path!(), "limit");
+    let config = dir.join("cell.toml");
+    // The stock controller presses on at K_s·v: with an 8 N limit (and an approach slow enough
+    // for its impact to stay under it) the monitor retracts it 4 mm past contact, inside the
+    // cell's workspace bound.
+    let slow = "[trajectory]\nstart_height = 0.0005\ntare_time = 0.1\nspeed = 0.001\n\
+                duration = 6.0\n\n[safety]\nmax_force = 8.0\n";
+    fs::write(&config, slow).unwrap();
+    let (mut emulator, robot, ft) = emulator(&config, "2,1");
+    let out = dir.join("o");
+    let o = pih(&[
+        "simulate",
+        "--controller",
+        "stock",
+        "--misalignment-mm",
+        "2,1",
+        "--config",
+        s(&config),
+        "--robot",
+        &robot,
+        "--ft",
+        &ft,
+        "--out",
+        s(&out),
+    ]);
+    assert!(emulator.wait().unwrap().success());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: Value = serde_json::from_slice(&fs::read(out.join("summary.json")).unwrap()).unwrap();
+    let safety = &v["safety"];
+    assert_eq!(safety["fault"], "force_limit", "{v}");
+    assert_eq!(safety["reaction"], "retract", "{v}");
+    assert!(v["peak_force_n"].as_f64().unwrap() < 12.0, "{v}");
 }
