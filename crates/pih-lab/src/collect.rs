@@ -206,7 +206,11 @@ pub fn collect_on(
     headers.sort_by_key(|h| h.episode);
 
     let wall_time_s = started.elapsed().as_secs_f64();
-    let threads = pool.current_num_threads();
+    // A real cell runs its episodes one after another, in the calling thread.
+    let threads = match cell {
+        CellChoice::Simulated => pool.current_num_threads(),
+        CellChoice::Real(_) => 1,
+    };
     let meta = folder::finish(
         dir,
         &identity,

@@ -66,7 +66,7 @@ fn summary(r: &CollectReport) -> String {
          inserted         {}\n\
          converged        {}\n\
          median t_converged_s {median}\n\
-         wall time        {:.2} s ({:.2} s simulating, {rate:.1} episodes/s, {} threads)\n\
+         wall time        {:.2} s ({:.2} s running episodes, {rate:.1} episodes/s, {} threads)\n\
          wrote {}, {}, {} trace files in {}\n",
         meta.run.controller,
         r.slice.start,

@@ -11,6 +11,11 @@ use serde_json::Value;
 
 use crate::common::{ok, pih, s, scratch, stderr};
 
+/// A patient deadline (100 cycles, 0.35 s) for tests that are not about deadlines: the test
+/// binary runs them beside other heavy tests on two cores, and a client kept from its core for
+/// 17.5 ms (the default 5 cycles) would end its session.
+const PATIENT: &str = "[cell]\ndeadline_cycles = 100\n\n";
+
 /// A short attempt: 0.5 mm above the plate at 5 mm/s, a z gain that settles in about a second.
 const CONFIG: &str = "\
 [trajectory]
@@ -75,7 +80,7 @@ fn rows(dir: &Path) -> Vec<Vec<String>> {
 fn a_collection_over_the_wire_records_the_signatures_of_the_simulation() {
     let dir = scratch(module_path!(), "collect");
     let config = dir.join("cell.toml");
-    fs::write(&config, CONFIG).unwrap();
+    fs::write(&config, format!("{PATIENT}{CONFIG}")).unwrap();
     let (mut emulator, robot, ft) = emulator(&config, "2,0");
     let (wire, sim) = (dir.join("wire"), dir.join("sim"));
     let common = [
@@ -116,7 +121,7 @@ fn a_collection_over_the_wire_records_the_signatures_of_the_simulation() {
 fn an_attempt_over_the_wire_settles_where_the_simulation_does() {
     let dir = scratch(module_path!(), "wire");
     let config = dir.join("cell.toml");
-    fs::write(&config, CONFIG).unwrap();
+    fs::write(&config, format!("{PATIENT}{CONFIG}")).unwrap();
     let (mut emulator, robot, ft) = emulator(&config, "2,1");
 
     let wire = dir.join("wire");
@@ -247,7 +252,7 @@ fn a_silent_robot_ends_the_attempt_with_an_error_naming_it() {
 fn insertion_trials_over_the_wire_end_as_in_simulation() {
     let dir = scratch(module_path!(), "insert");
     let config = dir.join("cell.toml");
-    fs::write(&config, "").unwrap();
+    fs::write(&config, PATIENT).unwrap();
     // The models first: the emulator ends after a few seconds without a client.
     let models = crate::insert::models();
     let (mut emulator, robot, ft) = emulator(&config, "1,0");
@@ -283,7 +288,11 @@ fn insertion_trials_over_the_wire_end_as_in_simulation() {
 fn teaching_reads_the_reported_pose_and_the_config_takes_it() {
     let dir = scratch(module_path!(), "teach");
     let config = dir.join("cell.toml");
-    fs::write(&config, "[trajectory]\nstart_height = 0.003\n").unwrap();
+    fs::write(
+        &config,
+        format!("{PATIENT}[trajectory]\nstart_height = 0.003\n"),
+    )
+    .unwrap();
     let (mut emulator, robot, ft) = emulator(&config, "2,-1");
     let text = ok(&[
         "cell",
@@ -320,7 +329,7 @@ fn a_force_over_the_limit_on_the_wire_retracts() {
     // cell's workspace bound.
     let slow = "[trajectory]\nstart_height = 0.0005\ntare_time = 0.1\nspeed = 0.001\n\
                 duration = 6.0\n\n[safety]\nmax_force = 8.0\n";
-    fs::write(&config, slow).unwrap();
+    fs::write(&config, format!("{PATIENT}{slow}")).unwrap();
     let (mut emulator, robot, ft) = emulator(&config, "2,1");
     let out = dir.join("o");
     let o = pih(&[
