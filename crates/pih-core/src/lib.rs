@@ -8,6 +8,7 @@
 //! - [`files`]: atomic writes (a temporary file in the same folder, renamed into place), so no
 //!   reader ever sees half a file.
 
+pub mod alloc_count;
 pub mod files;
 pub mod params;
 

@@ -110,8 +110,8 @@ pub struct SimulateArgs {
     pub controller: Option<ControllerName>,
 
     /// Run stock, linear and nonlinear on the same scenario and seed; write one subfolder each
-    /// and force_compare.png/.svg (F_z in N against t in s).
-    #[arg(long)]
+    /// and force_compare.png/.svg (F_z in N against t in s). Not on a real cell.
+    #[arg(long, conflicts_with = "robot")]
     pub compare: bool,
 
     /// Misalignment e = (ex, ey) at the start, mm: the peg axis' position minus the hole axis'
@@ -134,15 +134,24 @@ pub struct SimulateArgs {
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
 
-    /// Run on a real arm instead of the simulation: its MELFA real-time external control
-    /// address, melfa://HOST[:PORT] (port 10000 by default). Needs --ft; the rest of the cell
-    /// (cycle, frames, sensor counts and mounting, limits) is the config's [cell] section. The
-    /// attempt starts from the pose the robot reports; --misalignment-mm is recorded as given.
-    #[arg(long, value_name = "URL", requires = "ft", conflicts_with = "compare")]
+    /// A real cell instead of the simulation. The attempt starts from the pose the robot
+    /// reports; --misalignment-mm is recorded as given.
+    #[command(flatten)]
+    pub cell: RealCellArgs,
+}
+
+/// The real cell a command runs on instead of the simulation; the rest of the cell (cycle,
+/// frames, sensor counts and mounting, limits) is the config's [cell] section.
+#[derive(Debug, Args)]
+#[command(next_help_heading = "Real cell (instead of the simulation; see docs/guide.md)")]
+pub struct RealCellArgs {
+    /// The robot's MELFA real-time external control address, melfa://HOST[:PORT] (port 10000
+    /// by default). Needs --ft.
+    #[arg(long, value_name = "URL", requires = "ft")]
     pub robot: Option<String>,
 
-    /// The real wrist sensor: its Net F/T RDT address, netft://HOST[:PORT] (port 49152 by
-    /// default). Needs --robot.
+    /// The wrist sensor's Net F/T RDT address, netft://HOST[:PORT] (port 49152 by default).
+    /// Needs --robot.
     #[arg(long, value_name = "URL", requires = "robot")]
     pub ft: Option<String>,
 }
@@ -291,16 +300,11 @@ pub struct CollectArgs {
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
 
-    /// Run on a real arm (melfa://HOST[:PORT]) instead of the simulation, the episodes one
-    /// after another in one session: before each, the peg moves up, across to its misalignment
-    /// from the taught hole (`[cell.frames] taught_hole_mm`) and down to the start height. Needs
-    /// --ft; --threads does not apply.
-    #[arg(long, value_name = "URL", requires = "ft")]
-    pub robot: Option<String>,
-
-    /// The real wrist sensor (netft://HOST[:PORT]). Needs --robot.
-    #[arg(long, value_name = "URL", requires = "robot")]
-    pub ft: Option<String>,
+    /// A real cell instead of the simulation: the episodes one after another in one session;
+    /// before each, the peg moves up, across to its misalignment from the taught hole
+    /// ([cell.frames] taught_hole_mm) and down to the start height. --threads does not apply.
+    #[command(flatten)]
+    pub cell: RealCellArgs,
 }
 
 /// Arguments of `pih merge`.
@@ -667,13 +671,9 @@ pub struct InsertArgs {
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
 
-    /// Run the trials on a real arm (melfa://HOST[:PORT]) instead of the simulation, one after
-    /// another in one session: each puts the peg at its trial's initial misalignment (the noisy
-    /// estimator's error) from the taught hole. Needs --ft and the noisy estimator.
-    #[arg(long, value_name = "URL", requires = "ft")]
-    pub robot: Option<String>,
-
-    /// The real wrist sensor (netft://HOST[:PORT]). Needs --robot.
-    #[arg(long, value_name = "URL", requires = "robot")]
-    pub ft: Option<String>,
+    /// A real cell instead of the simulation: the trials one after another in one session,
+    /// each from its initial misalignment (the noisy estimator's error; the only estimator
+    /// there) from the taught hole.
+    #[command(flatten)]
+    pub cell: RealCellArgs,
 }

@@ -101,10 +101,9 @@ pub fn load_config_and_cell(
 /// section `cell`; the simulation without them. A real cell's session ends at the first Ctrl-C.
 pub fn cell_choice(
     cell: &pih_cell::CellParams,
-    robot: Option<&str>,
-    ft: Option<&str>,
+    real: &crate::cli::RealCellArgs,
 ) -> Result<CellChoice, CliError> {
-    Ok(match (robot, ft) {
+    Ok(match (&real.robot, &real.ft) {
         (Some(robot), Some(ft)) => {
             let setup = RealSetup::new(*cell, robot, ft, crate::interrupt::flag())?;
             CellChoice::Real(Box::new(setup))

@@ -15,7 +15,7 @@ use crate::progress::Bars;
 pub fn run(args: &CollectArgs) -> Result<String, CliError> {
     // Every input is checked before anything is written.
     let (config, cell) = crate::input::load_config_and_cell(args.config.as_deref())?;
-    let cell = input::cell_choice(&cell, args.robot.as_deref(), args.ft.as_deref())?;
+    let cell = input::cell_choice(&cell, &args.cell)?;
     let range_mm = input::range_mm(&args.range_mm)?;
     let shard = args
         .shard

@@ -14,7 +14,7 @@ use crate::progress::Bars;
 pub fn run(args: &InsertArgs) -> Result<String, CliError> {
     // Every input is checked before anything runs or is written.
     let (config, cell) = crate::input::load_config_and_cell(args.config.as_deref())?;
-    let cell = crate::input::cell_choice(&cell, args.robot.as_deref(), args.ft.as_deref())?;
+    let cell = crate::input::cell_choice(&cell, &args.cell)?;
     let mut policy = match &args.policy_config {
         Some(p) => PolicyFile::read(p)?,
         None => PolicyFile::default(),
