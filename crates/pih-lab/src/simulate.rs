@@ -159,13 +159,19 @@ fn record<C: Cell>(
     })?;
     let outcome = episode.outcome();
     let summary_path = dir.join("summary.json");
-    let summary = Summary::new(
-        name.as_str(),
-        params.misalignment_mm,
-        params.seed,
-        &outcome,
-        cfg,
-    );
+    let summary = Summary {
+        cell: match &params.cell {
+            CellChoice::Simulated => None,
+            CellChoice::Real(setup) => Some(setup.name()),
+        },
+        ..Summary::new(
+            name.as_str(),
+            params.misalignment_mm,
+            params.seed,
+            &outcome,
+            cfg,
+        )
+    };
     files::write_json(&summary_path, &summary)?;
     let png = dir.join("force.png");
     let svg = dir.join("force.svg");

@@ -30,7 +30,9 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Run one insertion attempt (or one per controller with --compare) and write its trace,
-    /// summary and force plots.
+    /// summary and force plots. `pih attempt` is the same command (on a real cell it reads
+    /// better).
+    #[command(alias = "attempt")]
     Simulate(SimulateArgs),
     /// Time the closed loop (linear controller holding the peg on the fixture's edge, one thread).
     Bench(BenchArgs),

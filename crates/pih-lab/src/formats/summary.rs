@@ -46,6 +46,9 @@ pub struct Summary<'a> {
     /// Safety events of the attempt, held cycles and clamped steps included; absent if none.
     #[serde(skip_serializing_if = "is_zero")]
     pub safety_events: u64,
+    /// The real cell the attempt ran on (`melfa://… netft://…`); absent for the simulation.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cell: Option<String>,
     /// Units of `config`.
     pub config_units: &'static str,
     /// The full configuration used, defaults filled in.
@@ -57,7 +60,8 @@ fn is_zero(n: &u64) -> bool {
 }
 
 impl<'a> Summary<'a> {
-    /// The summary of `outcome` of the attempt from `misalignment_mm` [ex, ey] (mm).
+    /// The summary of `outcome` of the attempt from `misalignment_mm` [ex, ey] (mm), on the
+    /// simulated test bed (set `cell` for a real one).
     pub fn new(
         controller: &'static str,
         misalignment_mm: [f64; 2],
@@ -84,6 +88,7 @@ impl<'a> Summary<'a> {
             held_steps: outcome.held_steps,
             safety: outcome.safety,
             safety_events: outcome.safety_events,
+            cell: None,
             config_units: "SI",
             config,
         }

@@ -125,8 +125,9 @@ fn an_attempt_over_the_wire_settles_where_the_simulation_does() {
     let (mut emulator, robot, ft) = emulator(&config, "2,1");
 
     let wire = dir.join("wire");
+    // `pih attempt` is `pih simulate` by another name.
     let out = pih(&[
-        "simulate",
+        "attempt",
         "--controller",
         "linear",
         "--misalignment-mm",
@@ -173,6 +174,11 @@ fn an_attempt_over_the_wire_settles_where_the_simulation_does() {
         (on_wire - fixed).abs() < 0.05 * fixed,
         "wire {on_wire} N, fixed point {fixed} N"
     );
+    // The summary says where the attempt ran; the simulation's says nothing of a cell.
+    let summary = |d: &Path| fs::read_to_string(d.join("summary.json")).unwrap();
+    let here = format!("\"{robot} {ft}\"");
+    assert!(summary(&wire).contains(&here), "{}", summary(&wire));
+    assert!(!summary(&sim).contains("\"cell\""));
 }
 
 #[test]
