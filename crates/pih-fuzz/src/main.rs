@@ -46,14 +46,22 @@ struct Args {
     #[arg(long, default_value = "fuzz-findings")]
     out: PathBuf,
     /// Live bytes above which an allocation fails (the process then aborts: that input is a
-    /// finding), MiB.
-    #[arg(long, default_value_t = 2048)]
-    ceiling_mib: usize,
+    /// finding), MiB: 64 to 1048576 (below 64 the harness itself cannot run).
+    #[arg(long, default_value_t = 2048, value_parser = clap::value_parser!(u64).range(64..=1 << 20))]
+    ceiling_mib: u64,
 }
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    alloc::set_ceiling(args.ceiling_mib << 20);
+    if !(args.timeout_s.is_finite() && (0.1..=86_400.0).contains(&args.timeout_s)) {
+        eprintln!(
+            "error: --timeout-s = {}: must be seconds in [0.1, 86400]",
+            args.timeout_s
+        );
+        return ExitCode::from(2);
+    }
+    // clap bounds it to 2^20 MiB, so the bytes fit.
+    alloc::set_ceiling(usize::try_from(args.ceiling_mib << 20).unwrap_or(usize::MAX));
     let targets = if args.target.is_empty() {
         ALL.to_vec()
     } else {
