@@ -251,26 +251,36 @@ impl Fixture for HolePlate {
             return None;
         }
         let (dx, dy) = (p.x - self.axis.x, p.y - self.axis.y);
-        let q = Vector2::new((dx * dx + dy * dy).sqrt(), p.z);
+        let rho2 = dx * dx + dy * dy;
+        // Most samples that reach this far lie over the hole's opening. They are told apart on ρ²
+        // with a relative margin (1e-9) far above rounding, so that the square root and the
+        // division below run only where they can change the answer: the answer is the same.
+        let clearly_within = |r: f64| r > 0.0 && rho2 < r * r * (1.0 - 1e-9);
         // A flat patch of the peg facing down onto the top face: the top carries it along its own
         // normal, over the part of the footprint that lies beyond the hole's opening. The edge then
         // indents the patch instead of pushing it sideways, and the force varies continuously as the
         // patch crosses the edge, whatever the sample spacing.
         if -sample_normal.z > FACE_TO_FACE_COS
-            && q.y < reach
-            && q.y > -self.edge_radius.max(footprint)
+            && p.z < reach
+            && p.z > -self.edge_radius.max(footprint)
+            && !clearly_within(self.top_radius + self.edge_radius - footprint)
         {
-            let coverage = (0.5 + (q.x - self.top_radius - self.edge_radius) / (2.0 * footprint))
+            let rho = rho2.sqrt();
+            let coverage = (0.5 + (rho - self.top_radius - self.edge_radius) / (2.0 * footprint))
                 .clamp(0.0, 1.0);
             if coverage > 0.0 {
                 return Some(Penetration {
-                    depth: -q.y,
+                    depth: -p.z,
                     normal: Vector3::z(),
                     coverage,
                 });
             }
         }
         // Over the hole's opening and above its bottom there is nothing to touch.
+        if p.z > self.bottom && clearly_within(self.radius) {
+            return None;
+        }
+        let q = Vector2::new(rho2.sqrt(), p.z);
         if q.x < self.radius && q.y > self.bottom {
             return None;
         }
