@@ -122,6 +122,20 @@ pub trait HoleEstimator: Send + Sync {
     ) -> Result<Option<HoleEstimate>, InsertError>;
 }
 
+impl<E: HoleEstimator + ?Sized> HoleEstimator for Box<E> {
+    fn name(&self) -> &str {
+        (**self).name()
+    }
+
+    fn estimate(
+        &self,
+        placement: &Placement,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<Option<HoleEstimate>, InsertError> {
+        (**self).estimate(placement, rng)
+    }
+}
+
 /// The true position plus an error: `estimate = truth + bias + σ·(z_x, z_y)` with z_x, z_y
 /// independent standard normal draws (an isotropic Gaussian of standard deviation `sigma_m` per
 /// axis about the bias). With σ = 0 and no bias it is a perfect detector.

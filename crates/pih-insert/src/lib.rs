@@ -20,6 +20,7 @@ pub mod estimator;
 pub mod params;
 pub mod policy;
 pub mod predictor;
+pub mod remember;
 pub mod trials;
 pub mod vision;
 
@@ -30,6 +31,7 @@ pub use estimator::{
 pub use params::{MoveMode, PolicyKind, PolicyParams, RegressionRule};
 pub use policy::{Action, Correction, PolicyRun, PolicyState, TrialOutcome, run_policy};
 pub use predictor::{MisalignmentPrediction, MisalignmentPredictor};
+pub use remember::Remembering;
 pub use trials::{
     CorrectionRecord, InsertParams, InsertReport, PeakForce, TrialRecord, Z_95, plan_trial,
     run_in_simulation, run_trial, run_trial_with, run_trials, summarise, wilson_interval,

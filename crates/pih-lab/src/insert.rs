@@ -172,6 +172,32 @@ struct RunRecord<'a> {
     area: &'a WorkArea,
 }
 
+/// An experiment's hole estimator, built and checked once: experiments over the same trials
+/// can share it ([`PreparedEstimator::remembering`], then [`insert_with`]).
+pub struct PreparedEstimator {
+    estimator: Box<dyn HoleEstimator>,
+    /// For a camera, the work area it watches (the fixture is placed there).
+    area: Option<WorkArea>,
+}
+
+impl PreparedEstimator {
+    /// The estimator of `choice` on the cell of `config`, its settings checked.
+    pub fn new(choice: &EstimatorChoice, config: &TestBedConfig) -> Result<Self, LabError> {
+        let (estimator, area) = estimator(choice, config)?;
+        Ok(Self { estimator, area })
+    }
+
+    /// The same estimator, remembering its answers per trial
+    /// ([`pih_insert::Remembering`]): experiments run with it over the same seed and trials
+    /// observe each trial's scene once, with results identical to asking each time.
+    pub fn remembering(self) -> Self {
+        Self {
+            estimator: Box::new(pih_insert::Remembering::new(self.estimator)),
+            area: self.area,
+        }
+    }
+}
+
 /// The estimator chosen, and for a camera the work area it watches.
 fn estimator(
     choice: &EstimatorChoice,
@@ -251,6 +277,24 @@ pub fn insert(
     insert_on(experiment, &CellChoice::Simulated, out, progress)
 }
 
+/// Runs the experiment on the simulated test bed with an estimator built beforehand (shared by
+/// experiments over the same trials); `experiment.estimator` is not read again.
+pub fn insert_with(
+    experiment: &Experiment,
+    estimator: &PreparedEstimator,
+    out: &Path,
+    progress: &dyn Progress,
+) -> Result<ExperimentReport, LabError> {
+    run_experiment(
+        experiment,
+        &experiment.config,
+        &CellChoice::Simulated,
+        estimator,
+        out,
+        progress,
+    )
+}
+
 /// Runs the experiment on `cell` and writes its files into `out`.
 pub fn insert_on(
     experiment: &Experiment,
@@ -273,8 +317,21 @@ pub fn insert_on(
             setup.config(&experiment.config)?
         }
     };
+    let estimator = PreparedEstimator::new(&experiment.estimator, &experiment.config)?;
+    run_experiment(experiment, config, cell, &estimator, out, progress)
+}
+
+/// Runs the experiment on `cell` (whose configuration is `config`) with `estimator`.
+fn run_experiment(
+    experiment: &Experiment,
+    config: &Valid<TestBedConfig>,
+    cell: &CellChoice,
+    estimator: &PreparedEstimator,
+    out: &Path,
+    progress: &dyn Progress,
+) -> Result<ExperimentReport, LabError> {
     let controller = config.controllers.kind(experiment.controller.controller());
-    let (estimator, camera_area) = estimator(&experiment.estimator, &experiment.config)?;
+    let (estimator, camera_area) = (&estimator.estimator, estimator.area);
     let file = experiment.policy;
     let params = InsertParams {
         config: **config,

@@ -153,8 +153,10 @@ pub struct Page<'a> {
     pub config_toml: &'a str,
     /// The command line that made it.
     pub command: &'a str,
-    /// Wall time of each stage, s, in order.
+    /// Wall time of each stage, s, in the order they finished (stages of two lanes overlap).
     pub timings: &'a [(String, f64)],
+    /// Wall time from the start of the run to the page, s.
+    pub elapsed_s: f64,
     /// Another run's figures to show beside these (another cell), if any.
     pub beside: Option<&'a Beside>,
 }
@@ -240,9 +242,7 @@ pub fn html(page: &Page) -> String {
         escape(page.config_toml)
     );
     h.push_str("<h2>Wall time</h2><table><tr><th class=\"l\">stage</th><th>s</th></tr>");
-    let mut total = 0.0;
     for (name, s) in page.timings {
-        total += s;
         let _ = write!(
             h,
             "<tr><td class=\"l\">{}</td><td>{s:.1}</td></tr>",
@@ -251,7 +251,9 @@ pub fn html(page: &Page) -> String {
     }
     let _ = write!(
         h,
-        "<tr><th class=\"l\">total</th><th>{total:.1}</th></tr></table>\n</body></html>\n"
+        "<tr><th class=\"l\">wall time so far (the vision stage runs beside the force \
+         stages)</th><th>{:.1}</th></tr></table>\n</body></html>\n",
+        page.elapsed_s
     );
     h
 }

@@ -19,6 +19,8 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use pih_control::{Accommodation, ControllerName};
@@ -110,16 +112,16 @@ impl Sizes {
     }
 }
 
-/// Runs one stage under the stage task, timing it.
+/// Runs stages under the stage task, timing each; shared by the reproduction's two lanes.
 struct Stages<'a> {
     task: Box<dyn Task + 'a>,
-    done: u64,
-    timings: Vec<(String, f64)>,
+    done: AtomicU64,
+    timings: Mutex<Vec<(String, f64)>>,
 }
 
 impl Stages<'_> {
     fn run<T>(
-        &mut self,
+        &self,
         name: impl Into<String>,
         f: impl FnOnce() -> Result<T, LabError>,
     ) -> Result<T, LabError> {
@@ -127,10 +129,17 @@ impl Stages<'_> {
         self.task.message(&name);
         let t = Instant::now();
         let out = f()?;
-        self.timings.push((name, t.elapsed().as_secs_f64()));
-        self.done += 1;
-        self.task.set_done(self.done);
+        let elapsed = t.elapsed().as_secs_f64();
+        if let Ok(mut timings) = self.timings.lock() {
+            timings.push((name, elapsed));
+        }
+        self.task
+            .set_done(self.done.fetch_add(1, Ordering::Relaxed) + 1);
         Ok(out)
+    }
+
+    fn timings(&self) -> Vec<(String, f64)> {
+        self.timings.lock().map(|t| t.clone()).unwrap_or_default()
     }
 }
 
@@ -151,7 +160,33 @@ fn figure(dir: &Path, png: PathBuf, label: &str, caption: String) -> FigureRef {
     }
 }
 
+/// What the force lane of a reproduction produced (figure 4, the collections and their
+/// analyses, the models, and the insertions that need no camera).
+struct ForceLane {
+    force_comparison: Vec<ForceSummary>,
+    convergence: BTreeMap<String, ConvergenceSummary>,
+    learning: Vec<LearningSummary>,
+    importance: BTreeMap<String, ImportanceSummary>,
+    figures: Vec<(&'static str, FigureRef)>,
+    outputs: BTreeMap<String, String>,
+    /// The noisy and the uniform estimators' insertions, in the report's order.
+    insertion: Vec<(InsertionSummary, FigureRef, String)>,
+}
+
+/// The estimators of the insertion experiments, in the report's order: the camera first.
+const ESTIMATORS: [EstimatorKind; 3] = [
+    EstimatorKind::Vision,
+    EstimatorKind::Noisy,
+    EstimatorKind::Uniform,
+];
+
 /// Reproduces the paper into `dir`.
+///
+/// The stages run in two lanes at once, so that one lane's serial work (the segmenter's training,
+/// a figure) overlaps the other's parallel work: the vision lane (data sets, segmenter,
+/// evaluation) beside the force lane (figure 4, collections, convergence, models, the insertions
+/// without a camera); then the camera's insertions, which need both. Every stage's result depends
+/// only on its inputs and seed, never on what runs beside it.
 pub fn reproduce(
     params: &ReproduceParams,
     dir: &Path,
@@ -165,15 +200,143 @@ pub fn reproduce(
         .transpose()?;
     files::create_dir(dir)?;
     let sizes = Sizes::new(params.quick);
+    let seed = params.seed;
+    let stages = Stages {
+        task: progress.task(TaskKind::Stages, Some(11), 0),
+        done: AtomicU64::new(0),
+        timings: Mutex::new(Vec::new()),
+    };
+
+    let vdir = dir.join("vision");
+    let segmenter = vdir.join("segmenter.bin");
+    let (forces, vision_summary) = std::thread::scope(|scope| {
+        let vision = scope.spawn(|| {
+            stages.run(
+                format!(
+                    "vision: {} training images, segmenter, evaluation",
+                    sizes.vision_train
+                ),
+                || vision_stage(&vdir, &segmenter, &sizes, seed, progress),
+            )
+        });
+        let forces = force_lane(params, &sizes, dir, &stages, progress);
+        let vision = vision
+            .join()
+            .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        (forces, vision)
+    });
+    let (forces, vision_summary) = (forces?, vision_summary?);
+    let ForceLane {
+        force_comparison,
+        convergence,
+        learning,
+        importance,
+        mut figures,
+        mut outputs,
+        insertion: without_camera,
+    } = forces;
+    outputs.insert("vision".into(), rel(dir, &vdir));
+
+    // The camera's insertions: every controller and policy over the same trials, so the
+    // estimator remembers each trial's frame and detection after the first experiment.
+    let with_camera = stages.run(
+        format!(
+            "insertion: {} trials per controller and policy, camera estimator",
+            sizes.trials
+        ),
+        || {
+            let choice = Insertion::choice(EstimatorKind::Vision, &segmenter);
+            let camera = insert::PreparedEstimator::new(&choice, &params.config)?.remembering();
+            let mut runs = Vec::new();
+            for c in Accommodation::ALL {
+                for policy in [PolicyKind::Classifier, PolicyKind::Regression] {
+                    let run = Insertion {
+                        dir,
+                        segmenter: &segmenter,
+                        controller: c,
+                        policy,
+                        estimator: EstimatorKind::Vision,
+                    };
+                    runs.push(run.run(params, &sizes, Some(&camera), progress)?);
+                }
+            }
+            Ok(runs)
+        },
+    )?;
+    let mut insertion = Vec::new();
+    for (summary, fig, name) in with_camera.into_iter().chain(without_camera) {
+        insertion.push(summary);
+        figures.push(("insertion", fig));
+        outputs.insert(format!("insert_{name}"), format!("insert/{name}"));
+    }
+
+    let results = Results {
+        schema_version: crate::results::SCHEMA_VERSION,
+        program_version: env!("CARGO_PKG_VERSION"),
+        quick: params.quick,
+        seed,
+        episodes: sizes.episodes,
+        force_comparison,
+        convergence,
+        learning,
+        importance,
+        vision: vision_summary,
+        insertion,
+        outputs,
+    };
+    let command = format!(
+        "pih reproduce --out {} --preset {}{}{}",
+        dir.display(),
+        params.preset,
+        if params.quick { " --quick" } else { "" },
+        params
+            .config_path
+            .as_ref()
+            .map_or(String::new(), |c| format!(" --config {}", c.display()))
+    );
+    let timings_so_far = stages.timings();
+    stages.run("results.json and index.html", || {
+        files::write_json(&dir.join("results.json"), &results)?;
+        let page = report::html(&Page {
+            results: &results,
+            figures: &figures,
+            config_toml: &params.config.to_toml(),
+            command: &command,
+            timings: &timings_so_far,
+            elapsed_s: started.elapsed().as_secs_f64(),
+            beside: beside.as_ref(),
+        });
+        Ok(files::write_bytes(
+            &dir.join("index.html"),
+            page.as_bytes(),
+        )?)
+    })?;
+    let timings = stages.timings();
+    drop(stages);
+    let wall_time_s = started.elapsed().as_secs_f64();
+    let mut timing_file: BTreeMap<String, f64> = timings.iter().cloned().collect();
+    timing_file.insert("total".into(), wall_time_s);
+    files::write_json(&dir.join("timings.json"), &timing_file)?;
+    Ok(ReproduceReport {
+        results,
+        timings,
+        wall_time_s,
+    })
+}
+
+/// The force lane: figure 4, the collections and their convergence analyses, the models and
+/// importances, and the insertions of the estimators without a camera.
+fn force_lane(
+    params: &ReproduceParams,
+    sizes: &Sizes,
+    dir: &Path,
+    stages: &Stages<'_>,
+    progress: &dyn Progress,
+) -> Result<ForceLane, LabError> {
     let config = &params.config;
     let seed = params.seed;
     let mut figures: Vec<(&'static str, FigureRef)> = Vec::new();
     let mut outputs = BTreeMap::new();
-    let mut stages = Stages {
-        task: progress.task(TaskKind::Stages, Some(10), 0),
-        done: 0,
-        timings: Vec::new(),
-    };
 
     // Figure 4.
     let compare = dir.join("compare");
@@ -332,31 +495,18 @@ pub fn reproduce(
         })?;
     }
 
-    // Vision.
-    let vdir = dir.join("vision");
-    let segmenter = vdir.join("segmenter.bin");
-    let vision_summary = stages.run(
+    // The insertions that need no camera.
+    let insertion = stages.run(
         format!(
-            "vision: {} training images, segmenter, evaluation",
-            sizes.vision_train
-        ),
-        || vision_stage(&vdir, &segmenter, &sizes, seed, progress),
-    )?;
-    outputs.insert("vision".into(), rel(dir, &vdir));
-
-    // Insertion.
-    let mut insertion = Vec::new();
-    stages.run(
-        format!(
-            "insertion: {} trials per controller, policy and estimator",
+            "insertion: {} trials per controller and policy, noisy and uniform estimators",
             sizes.trials
         ),
         || {
-            for estimator in [
-                EstimatorKind::Vision,
-                EstimatorKind::Noisy,
-                EstimatorKind::Uniform,
-            ] {
+            // The segmenter's path is named in every experiment's choice, as the report's
+            // experiments always were; these estimators do not read it.
+            let segmenter = dir.join("vision").join("segmenter.bin");
+            let mut runs = Vec::new();
+            for estimator in &ESTIMATORS[1..] {
                 for c in Accommodation::ALL {
                     for policy in [PolicyKind::Classifier, PolicyKind::Regression] {
                         let run = Insertion {
@@ -364,69 +514,23 @@ pub fn reproduce(
                             segmenter: &segmenter,
                             controller: c,
                             policy,
-                            estimator,
+                            estimator: *estimator,
                         };
-                        let (summary, fig, name) = run.run(params, &sizes, progress)?;
-                        insertion.push(summary);
-                        figures.push(("insertion", fig));
-                        outputs.insert(format!("insert_{name}"), format!("insert/{name}"));
+                        runs.push(run.run(params, sizes, None, progress)?);
                     }
                 }
             }
-            Ok(())
+            Ok(runs)
         },
     )?;
-
-    let results = Results {
-        schema_version: crate::results::SCHEMA_VERSION,
-        program_version: env!("CARGO_PKG_VERSION"),
-        quick: params.quick,
-        seed,
-        episodes: sizes.episodes,
+    Ok(ForceLane {
         force_comparison,
         convergence: convergence_summary,
         learning,
         importance: importance_summary,
-        vision: vision_summary,
-        insertion,
+        figures,
         outputs,
-    };
-    let command = format!(
-        "pih reproduce --out {} --preset {}{}{}",
-        dir.display(),
-        params.preset,
-        if params.quick { " --quick" } else { "" },
-        params
-            .config_path
-            .as_ref()
-            .map_or(String::new(), |c| format!(" --config {}", c.display()))
-    );
-    let timings_so_far = stages.timings.clone();
-    stages.run("results.json and index.html", || {
-        files::write_json(&dir.join("results.json"), &results)?;
-        let page = report::html(&Page {
-            results: &results,
-            figures: &figures,
-            config_toml: &config.to_toml(),
-            command: &command,
-            timings: &timings_so_far,
-            beside: beside.as_ref(),
-        });
-        Ok(files::write_bytes(
-            &dir.join("index.html"),
-            page.as_bytes(),
-        )?)
-    })?;
-    let timings = std::mem::take(&mut stages.timings);
-    drop(stages);
-    let wall_time_s = started.elapsed().as_secs_f64();
-    let mut timing_file: BTreeMap<String, f64> = timings.iter().cloned().collect();
-    timing_file.insert("total".into(), wall_time_s);
-    files::write_json(&dir.join("timings.json"), &timing_file)?;
-    Ok(ReproduceReport {
-        results,
-        timings,
-        wall_time_s,
+        insertion,
     })
 }
 
@@ -441,10 +545,22 @@ struct Insertion<'a> {
 }
 
 impl Insertion<'_> {
+    /// The reproduction's settings of an estimator of `kind`.
+    fn choice(kind: EstimatorKind, segmenter: &Path) -> EstimatorChoice {
+        EstimatorChoice {
+            kind,
+            vision_model: Some(segmenter.to_path_buf()),
+            sigma_mm: insert::DEFAULT_SIGMA_MM,
+            bias_mm: [0.0; 2],
+            range_mm: insert::DEFAULT_RANGE_MM,
+        }
+    }
+
     fn run(
         &self,
         params: &ReproduceParams,
         sizes: &Sizes,
+        estimator: Option<&insert::PreparedEstimator>,
         progress: &dyn Progress,
     ) -> Result<(InsertionSummary, FigureRef, String), LabError> {
         let c = self.controller.as_str();
@@ -460,18 +576,16 @@ impl Insertion<'_> {
             policy,
             policy_source: None,
             models: self.dir.join("models").join(c),
-            estimator: EstimatorChoice {
-                kind: self.estimator,
-                vision_model: Some(self.segmenter.to_path_buf()),
-                sigma_mm: insert::DEFAULT_SIGMA_MM,
-                bias_mm: [0.0; 2],
-                range_mm: insert::DEFAULT_RANGE_MM,
-            },
+            estimator: Self::choice(self.estimator, self.segmenter),
             trials: sizes.trials,
             seed: params.seed,
             threads: params.threads,
         };
-        let r = insert::insert(&experiment, &out, progress)?.report;
+        let r = match estimator {
+            Some(e) => insert::insert_with(&experiment, e, &out, progress)?,
+            None => insert::insert(&experiment, &out, progress)?,
+        }
+        .report;
         let fig = figure(
             self.dir,
             out.join("paths.png"),
