@@ -5,6 +5,7 @@ mod cell;
 mod cli;
 mod collect;
 mod common;
+mod deploy;
 mod hostile;
 mod insert;
 mod learn;
