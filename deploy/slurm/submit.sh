@@ -109,7 +109,8 @@ if [ -n "$config" ]; then
     collect_args+=(--config "$config")
 fi
 if [ -n "$preset" ]; then collect_args+=(--preset "$preset"); fi
-if [ -n "$full" ]; then collect_args+=(--full); fi
+# PIH_FULL=0 reads as off, as a person setting it would mean.
+if [ -n "$full" ] && [ "$full" != 0 ]; then collect_args+=(--full); fi
 if [ -n "$range_mm" ]; then collect_args+=(--range-mm "$range_mm"); fi
 
 # Slurm opens the log files before the script runs: their folder must exist.
