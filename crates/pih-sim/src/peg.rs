@@ -132,7 +132,7 @@ pub struct PegSurface {
 
 /// Most samples in one arc: small enough for the bounding sphere to cull, large enough to keep
 /// the number of culling tests low.
-const ARC_SAMPLES: usize = 6;
+const ARC_SAMPLES: usize = 3;
 
 impl PegSurface {
     /// Samples the peg's tip face, chamfer and side at the given spacing (m).
