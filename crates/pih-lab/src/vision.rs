@@ -229,9 +229,10 @@ pub fn train_segmenter(
     };
     let started = Instant::now();
     let task = progress.task(TaskKind::Items("steps"), None, 0);
-    // One thread: the network's tensors are small, and on this 2-core machine thread hand-offs
-    // cost more than they save. The model file does not depend on the thread count.
-    let pool = thread_pool(Some(1))?;
+    // rayon's default threads: each crop of a batch is one task (milliseconds of work), and the
+    // batch's gradients are summed in its order, so the model file does not depend on the
+    // thread count.
+    let pool = thread_pool(None)?;
     let segmenter = pool
         .install(|| {
             train(&samples, &train_params, &mut |p| {

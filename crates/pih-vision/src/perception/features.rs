@@ -55,6 +55,9 @@ pub fn network_input(frame: &Frame, cam: &Camera) -> Result<NetInput, VisionErro
     let tz = cam.position().z;
     let mut sum = [0.0f64; 3];
     let mut sq = 0.0f64;
+    // The normalised column coordinate of every pixel column, computed once rather than per
+    // pixel (the same expression, so the same values).
+    let xns: Vec<f64> = (0..w).map(|u| (u as f64 - k.cx) / k.fx).collect();
     for j in 0..gh {
         for i in 0..gw {
             let mut rgb = [0.0f64; 3];
@@ -70,7 +73,7 @@ pub fn network_input(frame: &Frame, cam: &Camera) -> Result<NetInput, VisionErro
                     }
                     let z = frame.depth_m[v * w + u];
                     if z.is_finite() && z > 0.0 {
-                        let xn = (u as f64 - k.cx) / k.fx;
+                        let xn = xns[u];
                         let z = f64::from(z);
                         hsum += tz + z * (r20 * xn + r21 * yn + r22);
                         valid += 1;

@@ -1,7 +1,8 @@
 //! Perception: finding the hole in an RGB-D frame and locating it in 3D.
 //!
 //! - [`features`]: the network's input (a quarter-resolution RGB-D grid) and training samples;
-//! - [`segmenter`]: the learned segmenter of the hole class (feature `learned`, candle on CPU);
+//! - [`segmenter`]: the learned segmenter of the hole class (feature `learned`, on the CPU);
+//! - `net`: its network's arithmetic (forward pass, gradients, AdamW) on plain slices;
 //! - [`hough`]: the classical Hough-circle baseline;
 //! - [`localise`]: a candidate (mask component or circle) and the depth → the hole's centre in W;
 //! - [`detector`]: either method end to end, the public entry point ([`HoleDetector`]);
@@ -14,6 +15,8 @@ pub mod eval;
 pub mod features;
 pub mod hough;
 pub mod localise;
+#[cfg(feature = "learned")]
+mod net;
 #[cfg(feature = "learned")]
 pub mod segmenter;
 

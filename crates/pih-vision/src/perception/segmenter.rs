@@ -1,5 +1,6 @@
 //! The learned segmenter of the hole class: a small U-Net-like fully convolutional network on the
-//! quarter-resolution RGB-D input of [`features`](super::features), trained on CPU with candle.
+//! quarter-resolution RGB-D input of [`features`](super::features), trained on the CPU (the
+//! arithmetic is in [`net`](super::net)).
 //!
 //! Architecture (c1, c2, c3 channels, ReLU after every convolution but the last): a 3×3
 //! encoder down to a quarter of the input's resolution, where two more 3×3 convolutions gather
@@ -27,14 +28,14 @@
 use pih_core::InvalidParameter;
 use std::path::Path;
 
-use candle_core::{DType, Device, Tensor, Var};
-use candle_nn::{AdamW, Optimizer, ParamsAdamW};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::features::{CHANNELS, NetInput, TrainSample};
+use super::net::{self, AdamW};
 use crate::error::{VisionError, in_range, positive};
 
 /// Version of the model file.
@@ -225,42 +226,13 @@ struct Header {
 #[derive(Debug, Clone)]
 pub struct Segmenter {
     arch: Arch,
-    weights: Vec<Tensor>,
+    /// The tensors' values in [`Arch`]'s file order, each row-major in its shape.
+    weights: Vec<Vec<f32>>,
     /// How it was trained (`None` if unknown).
     pub summary: Option<TrainSummary>,
 }
 
-fn conv(x: &Tensor, w: &Tensor, b: &Tensor, stride: usize) -> candle_core::Result<Tensor> {
-    let pad = w.dim(2)? / 2;
-    let c = w.dim(0)?;
-    x.conv2d(w, pad, stride, 1, 1)?
-        .broadcast_add(&b.reshape((1, c, 1, 1))?)
-}
-
-/// Logits of the network for a batch `x` of shape (N, 5, H, W); H and W multiples of 4.
-fn forward(w: &[Tensor], x: &Tensor) -> candle_core::Result<Tensor> {
-    let (_, _, h, wd) = x.dims4()?;
-    let e1 = conv(x, &w[0], &w[1], 1)?.relu()?;
-    let e2 = conv(&e1, &w[2], &w[3], 2)?.relu()?;
-    let e3 = conv(&e2, &w[4], &w[5], 2)?.relu()?;
-    let e4 = conv(&e3, &w[6], &w[7], 1)?.relu()?;
-    let e5 = conv(&e4, &w[8], &w[9], 1)?.relu()?;
-    let u2 = e5.upsample_nearest2d(h / 2, wd / 2)?;
-    let d2 = conv(&Tensor::cat(&[&u2, &e2], 1)?, &w[10], &w[11], 1)?.relu()?;
-    let u1 = d2.upsample_nearest2d(h, wd)?;
-    let d1 = conv(&Tensor::cat(&[&u1, &e1], 1)?, &w[12], &w[13], 1)?.relu()?;
-    conv(&d1, &w[14], &w[15], 1)
-}
-
-/// Weighted binary cross-entropy of logits `x` against targets `y` (same shape), mean.
-fn loss(x: &Tensor, y: &Tensor, pos_weight: f64) -> candle_core::Result<Tensor> {
-    // max(x, 0) − x·y + log(1 + exp(−|x|)), weighted by 1 + (w − 1)·y.
-    let bce = ((x.relu()? - (x * y)?)? + (x.abs()?.neg()?.exp()? + 1.0)?.log()?)?;
-    let weight = y.affine(pos_weight - 1.0, 1.0)?;
-    (bce * weight)?.mean_all()
-}
-
-fn init_weights(arch: &Arch, rng: &mut ChaCha8Rng) -> Result<Vec<Tensor>, VisionError> {
+fn init_weights(arch: &Arch, rng: &mut ChaCha8Rng) -> Vec<Vec<f32>> {
     let mut out = Vec::new();
     for (name, shape) in arch.shapes() {
         let n: usize = shape.iter().product();
@@ -279,9 +251,9 @@ fn init_weights(arch: &Arch, rng: &mut ChaCha8Rng) -> Result<Vec<Tensor>, Vision
         } else {
             vec![0.0; n]
         };
-        out.push(Tensor::from_vec(data, shape, &Device::Cpu)?);
+        out.push(data);
     }
-    Ok(out)
+    out
 }
 
 /// A crop of a sample (channels, then target), flipped as asked.
@@ -351,19 +323,8 @@ pub fn train(
         )));
     }
     let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
-    let weights = init_weights(&params.arch, &mut rng)?;
-    let vars: Vec<Var> = weights
-        .iter()
-        .map(Var::from_tensor)
-        .collect::<candle_core::Result<_>>()?;
-    let mut opt = AdamW::new(
-        vars.clone(),
-        ParamsAdamW {
-            lr: params.learning_rate,
-            weight_decay: 1e-4,
-            ..Default::default()
-        },
-    )?;
+    let mut weights = init_weights(&params.arch, &mut rng);
+    let mut opt = AdamW::new(&weights, 1e-4);
     let per_epoch = samples.len().div_ceil(params.batch_size);
     let mut steps = per_epoch * params.epochs;
     if params.max_steps > 0 {
@@ -412,19 +373,37 @@ pub fn train(
                 crop_into(&samples[i], x0, y0, cw, ch, flip, &mut input, &mut target);
             }
             let n = batch.len();
-            let x = Tensor::from_vec(input, (n, CHANNELS, ch, cw), &Device::Cpu)?;
-            let y = Tensor::from_vec(target, (n, 1, ch, cw), &Device::Cpu)?;
-            let ws: Vec<Tensor> = vars.iter().map(|v| v.as_tensor().clone()).collect();
-            let logits = forward(&ws, &x)?;
-            let l = loss(&logits, &y, params.pos_weight)?;
+            let (arch, wt) = (&params.arch, &weights);
+            let count = n * ch * cw;
+            // Each crop's loss and gradients on their own (on any thread), then summed in the
+            // batch's order: the same model whatever the number of threads.
+            let per_crop: Vec<(f64, Vec<Vec<f32>>)> = (0..n)
+                .into_par_iter()
+                .map(|k| {
+                    let x = &input[k * CHANNELS * cw * ch..(k + 1) * CHANNELS * cw * ch];
+                    let y = &target[k * cw * ch..(k + 1) * cw * ch];
+                    let f = net::forward(arch, wt, x, ch, cw);
+                    let (l, g) = net::loss_and_grad(&f.logits, y, params.pos_weight, count);
+                    (l, net::backward(arch, wt, &f, &g))
+                })
+                .collect();
+            let mut total = 0.0;
+            let mut grads: Vec<Vec<f32>> = weights.iter().map(|t| vec![0.0; t.len()]).collect();
+            for (l, g) in &per_crop {
+                total += l;
+                for (a, b) in grads.iter_mut().zip(g) {
+                    for (x, y) in a.iter_mut().zip(b) {
+                        *x += *y;
+                    }
+                }
+            }
             let lr = params.learning_rate
                 * (0.05
                     + 0.95
                         * 0.5
                         * (1.0 + (std::f64::consts::PI * step as f64 / steps as f64).cos()));
-            opt.set_learning_rate(lr);
-            opt.backward_step(&l)?;
-            let lv = f64::from(l.to_scalar::<f32>()?);
+            opt.step(&mut weights, &grads, lr);
+            let lv = total / count as f64;
             avg = if avg.is_nan() {
                 lv
             } else {
@@ -442,10 +421,6 @@ pub fn train(
             });
         }
     }
-    let weights = vars
-        .iter()
-        .map(|v| v.as_tensor().detach())
-        .collect::<Vec<_>>();
     Ok(Segmenter {
         arch: params.arch,
         weights,
@@ -474,10 +449,8 @@ impl Segmenter {
                 input.data.len()
             )));
         }
-        let x = Tensor::from_slice(&input.data, (1, CHANNELS, h, w), &Device::Cpu)?;
-        let logits = forward(&self.weights, &x)?;
-        let p = (logits.neg()?.exp()? + 1.0)?.recip()?;
-        Ok(p.flatten_all()?.to_vec1::<f32>()?)
+        let f = net::forward(&self.arch, &self.weights, &input.data, h, w);
+        Ok(f.logits.iter().map(|x| 1.0 / ((-x).exp() + 1.0)).collect())
     }
 
     /// Mean loss of the network on `samples` (whole images), as in training.
@@ -485,10 +458,9 @@ impl Segmenter {
         let mut total = 0.0;
         for s in samples {
             let (w, h) = (s.input.width, s.input.height);
-            let x = Tensor::from_slice(&s.input.data, (1, CHANNELS, h, w), &Device::Cpu)?;
-            let y = Tensor::from_slice(&s.target, (1, 1, h, w), &Device::Cpu)?;
-            let l = loss(&forward(&self.weights, &x)?, &y, pos_weight)?;
-            total += f64::from(l.to_scalar::<f32>()?);
+            let f = net::forward(&self.arch, &self.weights, &s.input.data, h, w);
+            let (l, _) = net::loss_and_grad(&f.logits, &s.target, pos_weight, h * w);
+            total += l / (h * w) as f64;
         }
         Ok(total / samples.len().max(1) as f64)
     }
@@ -514,10 +486,8 @@ impl Segmenter {
         out.extend_from_slice(MAGIC);
         out.extend_from_slice(&(json.len() as u32).to_le_bytes());
         out.extend_from_slice(&json);
-        for t in &self.weights {
-            for v in t.flatten_all()?.to_dtype(DType::F32)?.to_vec1::<f32>()? {
-                out.extend_from_slice(&v.to_le_bytes());
-            }
+        for v in self.weights.iter().flatten() {
+            out.extend_from_slice(&v.to_le_bytes());
         }
         Ok(out)
     }
@@ -573,7 +543,7 @@ impl Segmenter {
             if data.iter().any(|v| !v.is_finite()) {
                 return Err(bad("non-finite weight"));
             }
-            weights.push(Tensor::from_vec(data, shape.clone(), &Device::Cpu)?);
+            weights.push(data);
             at += 4 * n;
         }
         if at != bytes.len() {

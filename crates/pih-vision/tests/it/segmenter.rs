@@ -75,3 +75,18 @@ fn a_model_of_another_version_or_a_corrupt_one_is_refused() {
     assert!(Segmenter::from_bytes(&good[..good.len() - 3]).is_err());
     assert!(Segmenter::from_bytes(b"not a model").is_err());
 }
+
+#[test]
+fn the_model_does_not_depend_on_the_number_of_threads() {
+    let data = samples(4);
+    let on = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| train(&data, &quick(6), &mut |_| {}).unwrap())
+            .to_bytes()
+            .unwrap()
+    };
+    assert_eq!(on(1), on(3));
+}
