@@ -55,31 +55,33 @@ pub fn network_input(frame: &Frame, cam: &Camera) -> Result<NetInput, VisionErro
     let tz = cam.position().z;
     let mut sum = [0.0f64; 3];
     let mut sq = 0.0f64;
-    // The normalised column coordinate of every pixel column, computed once rather than per
-    // pixel (the same expression, so the same values).
-    let xns: Vec<f64> = (0..w).map(|u| (u as f64 - k.cx) / k.fx).collect();
+    // The column's and the row's terms of the height, computed once rather than per pixel (the
+    // same products, added in the same order, so the same values).
+    let col: Vec<f64> = (0..w).map(|u| r20 * ((u as f64 - k.cx) / k.fx)).collect();
     for j in 0..gh {
         for i in 0..gw {
-            let mut rgb = [0.0f64; 3];
+            // Integer sums of the 8-bit colours are exact, as the sums in f64 were.
+            let mut rgb = [0u32; 3];
             let (mut hsum, mut valid) = (0.0f64, 0usize);
             for dy in 0..SCALE {
                 let v = j * SCALE + dy;
-                let yn = (v as f64 - k.cy) / k.fy;
-                for dx in 0..SCALE {
-                    let u = i * SCALE + dx;
-                    let p = (v * w + u) * 3;
-                    for (c, acc) in rgb.iter_mut().enumerate() {
-                        *acc += f64::from(frame.color.data[p + c]);
+                let row = r21 * ((v as f64 - k.cy) / k.fy);
+                let u0 = i * SCALE;
+                let px = &frame.color.data[(v * w + u0) * 3..(v * w + u0 + SCALE) * 3];
+                for p in px.chunks_exact(3) {
+                    for (acc, c) in rgb.iter_mut().zip(p) {
+                        *acc += u32::from(*c);
                     }
-                    let z = frame.depth_m[v * w + u];
+                }
+                let depth = &frame.depth_m[v * w + u0..v * w + u0 + SCALE];
+                for (&z, &cu) in depth.iter().zip(&col[u0..u0 + SCALE]) {
                     if z.is_finite() && z > 0.0 {
-                        let xn = xns[u];
-                        let z = f64::from(z);
-                        hsum += tz + z * (r20 * xn + r21 * yn + r22);
+                        hsum += tz + f64::from(z) * (cu + row + r22);
                         valid += 1;
                     }
                 }
             }
+            let rgb = rgb.map(f64::from);
             let n = (SCALE * SCALE) as f64;
             let cell = j * gw + i;
             for c in 0..3 {

@@ -33,6 +33,29 @@ fn axpy(y: &mut [f32], a: f32, x: &[f32]) {
     }
 }
 
+/// `a += Σ_t w[t]·x[t]` element by element, the nine terms added one after the other (the order of
+/// nine separate `axpy`s, with one load and store of `a` instead of nine).
+#[inline]
+fn taps9(a: &mut [f32], w: &[f32], x: [&[f32]; 9]) {
+    let n = a.len();
+    let [x0, x1, x2, x3, x4, x5, x6, x7, x8] = x.map(|s| &s[..n]);
+    let [w0, w1, w2, w3, w4, w5, w6, w7, w8] =
+        [w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7], w[8]];
+    for i in 0..n {
+        let mut s = a[i];
+        s += w0 * x0[i];
+        s += w1 * x1[i];
+        s += w2 * x2[i];
+        s += w3 * x3[i];
+        s += w4 * x4[i];
+        s += w5 * x5[i];
+        s += w6 * x6[i];
+        s += w7 * x7[i];
+        s += w8 * x8[i];
+        a[i] = s;
+    }
+}
+
 /// Reduces the lanes of a dot product or sum in a fixed tree.
 #[inline]
 fn reduce(acc: [f32; LANES], tail: f32) -> f32 {
@@ -191,10 +214,11 @@ fn conv3x3(src: &Padded, w: &[f32], b: &[f32], c_out: usize, relu: bool) -> Vec<
             let a = &mut acc[co * plane + q0..co * plane + q0 + len];
             for ci in 0..c_in {
                 let wk = &w[(co * c_in + ci) * 9..(co * c_in + ci + 1) * 9];
-                for (t, &(ph, off)) in taps.iter().enumerate() {
+                let x = taps.map(|(ph, off)| {
                     let s = src.at(ci, ph, q0, off);
-                    axpy(a, wk[t], &src.data[s..s + len]);
-                }
+                    &src.data[s..s + len]
+                });
+                taps9(a, wk, x);
             }
         }
         q0 += len;
@@ -295,41 +319,72 @@ fn conv3x3_back(
     Some(gin)
 }
 
-/// 1×1 convolution of the channels of `inputs` in turn (each a `channels`×`n` block), with `w`
-/// (`c_out`×Σchannels) and `b`, ReLU if `relu`: `c_out`×`n`.
-fn conv1x1(
+/// Adds to `acc` (`c_out`×`n`) a 1×1 convolution of the channels of `inputs` in turn (each a
+/// `channels`×`n` block) with columns `col0..` of `w` (`c_out` rows of `w_cols`), one channel
+/// after the other.
+fn conv1x1_acc(
+    acc: &mut [f32],
     inputs: &[(&[f32], usize)],
     n: usize,
     w: &[f32],
-    b: &[f32],
-    c_out: usize,
-    relu: bool,
-) -> Vec<f32> {
-    let c_in: usize = inputs.iter().map(|(_, c)| c).sum();
-    let mut out = vec![0.0f32; c_out * n];
+    w_cols: usize,
+    col0: usize,
+) {
+    let c_out = acc.len() / n;
     let mut q0 = 0;
     while q0 < n {
         let len = CHUNK.min(n - q0);
         for co in 0..c_out {
-            let a = &mut out[co * n + q0..co * n + q0 + len];
-            let mut ci = 0;
+            let a = &mut acc[co * n + q0..co * n + q0 + len];
+            let mut ci = col0;
             for &(x, c) in inputs {
                 for k in 0..c {
-                    axpy(a, w[co * c_in + ci], &x[k * n + q0..k * n + q0 + len]);
+                    axpy(a, w[co * w_cols + ci], &x[k * n + q0..k * n + q0 + len]);
                     ci += 1;
                 }
-            }
-            for v in a.iter_mut() {
-                let z = *v + b[co];
-                *v = if relu { z.max(0.0) } else { z };
             }
         }
         q0 += len;
     }
-    out
 }
 
-/// Gradients of [`conv1x1`] given `gout` (after the ReLU's mask): added to `gw` and `gb`; the
+/// Adds the bias `b` (one per `n` cells) to `acc`, then the ReLU if `relu`.
+fn finish(mut acc: Vec<f32>, n: usize, b: &[f32], relu: bool) -> Vec<f32> {
+    for (a, bc) in acc.chunks_exact_mut(n).zip(b) {
+        for v in a {
+            let z = *v + bc;
+            *v = if relu { z.max(0.0) } else { z };
+        }
+    }
+    acc
+}
+
+/// The 1×1 convolution, ReLU, of the channels of `up2(low)` (`c_low`×`h`/2×`w`/2) then those of
+/// `skip` (`c_skip`×`h`×`w`) with `w` (`c_out`×(`c_low` + `c_skip`)) and `b`. The first channels'
+/// share is computed on the coarse grid and then upsampled: the same sums in the same order as
+/// on the fine grid, on a quarter of the cells.
+#[allow(clippy::too_many_arguments)]
+fn decode(
+    low: &[f32],
+    c_low: usize,
+    skip: &[f32],
+    c_skip: usize,
+    h: usize,
+    w_: usize,
+    w: &[f32],
+    b: &[f32],
+) -> Vec<f32> {
+    let c_out = b.len();
+    let cols = c_low + c_skip;
+    let n_low = (h / 2) * (w_ / 2);
+    let mut coarse = vec![0.0f32; c_out * n_low];
+    conv1x1_acc(&mut coarse, &[(low, c_low)], n_low, w, cols, 0);
+    let mut acc = up2(&coarse, c_out, h / 2, w_ / 2);
+    conv1x1_acc(&mut acc, &[(skip, c_skip)], h * w_, w, cols, c_low);
+    finish(acc, h * w_, b, true)
+}
+
+/// Gradients of a 1×1 convolution ([`conv1x1_acc`], [`finish`]) given `gout` (after the ReLU's mask): added to `gw` and `gb`; the
 /// gradient of each input block.
 fn conv1x1_back(
     inputs: &[(&[f32], usize)],
@@ -428,9 +483,7 @@ pub(crate) struct Forward {
     e4: Vec<f32>,
     p4: Padded,
     e5: Vec<f32>,
-    u2: Vec<f32>,
     d2: Vec<f32>,
-    u1: Vec<f32>,
     d1: Vec<f32>,
     /// Logit of "hole" per cell, `h`×`w`.
     pub(crate) logits: Vec<f32>,
@@ -451,11 +504,11 @@ pub(crate) fn forward(arch: &Arch, wt: &[Vec<f32>], x: &[f32], h: usize, w: usiz
     let e4 = conv3x3(&p3, &wt[6], &wt[7], c3, true);
     let p4 = Padded::new(&e4, c3, h4, w4, 1);
     let e5 = conv3x3(&p4, &wt[8], &wt[9], c3, true);
-    let u2 = up2(&e5, c3, h4, w4);
-    let d2 = conv1x1(&[(&u2, c3), (&e2, c2)], h2 * w2, &wt[10], &wt[11], c2, true);
-    let u1 = up2(&d2, c2, h2, w2);
-    let d1 = conv1x1(&[(&u1, c2), (&e1, c1)], h * w, &wt[12], &wt[13], c1, true);
-    let logits = conv1x1(&[(&d1, c1)], h * w, &wt[14], &wt[15], 1, false);
+    let d2 = decode(&e5, c3, &e2, c2, h2, w2, &wt[10], &wt[11]);
+    let d1 = decode(&d2, c2, &e1, c1, h, w, &wt[12], &wt[13]);
+    let mut logits = vec![0.0f32; h * w];
+    conv1x1_acc(&mut logits, &[(&d1, c1)], h * w, &wt[14], c1, 0);
+    let logits = finish(logits, h * w, &wt[15], false);
     Forward {
         h,
         w,
@@ -469,9 +522,7 @@ pub(crate) fn forward(arch: &Arch, wt: &[Vec<f32>], x: &[f32], h: usize, w: usiz
         e4,
         p4,
         e5,
-        u2,
         d2,
-        u1,
         d1,
         logits,
     }
@@ -488,6 +539,8 @@ pub(crate) fn backward(
     let (c1, c2, c3) = (arch.c1, arch.c2, arch.c3);
     let (h, w) = (f.h, f.w);
     let (h2, w2) = (h / 2, w / 2);
+    let u2 = up2(&f.e5, c3, h / 4, w / 4);
+    let u1 = up2(&f.d2, c2, h2, w2);
     let mut g: Vec<Vec<f32>> = wt.iter().map(|t| vec![0.0f32; t.len()]).collect();
     let (gw, rest) = g.split_at_mut(15);
     let mut gd1 = conv1x1_back(
@@ -503,7 +556,7 @@ pub(crate) fn backward(
     relu_mask(&mut gd1, &f.d1);
     let (gw12, gb13) = split2(&mut g, 12);
     let mut gs = conv1x1_back(
-        &[(&f.u1, c2), (&f.e1, c1)],
+        &[(&u1, c2), (&f.e1, c1)],
         h * w,
         &wt[12],
         c1,
@@ -517,7 +570,7 @@ pub(crate) fn backward(
     relu_mask(&mut gd2, &f.d2);
     let (gw10, gb11) = split2(&mut g, 10);
     let mut gs = conv1x1_back(
-        &[(&f.u2, c3), (&f.e2, c2)],
+        &[(&u2, c3), (&f.e2, c2)],
         h2 * w2,
         &wt[10],
         c2,
