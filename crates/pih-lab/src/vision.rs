@@ -524,7 +524,7 @@ pub fn bench(
     };
     let learned = HoleDetector::learned(seg.clone(), DetectParams::default());
     let hough = HoleDetector::hough(DetectParams::default());
-    // Inference on one thread: a pool of one, in which candle's matrix products run too.
+    // Inference on one thread: a pool of one (the segmenter's network runs on the calling thread).
     let pool = one;
     let (mut tl, mut ts, mut th) = (Vec::new(), Vec::new(), Vec::new());
     pool.install(|| -> Result<(), LabError> {

@@ -1,6 +1,6 @@
 //! Vision front end of the peg-in-hole toolkit (paper VI-A): a simulated RGB-D camera standing in
 //! for the D435, generated data sets annotated in labelme's format, a learned segmenter of the
-//! hole class (feature `learned`, candle on CPU), a Hough-circle baseline, and the 3D
+//! hole class (feature `learned`, on the CPU), a Hough-circle baseline, and the 3D
 //! localisation of a hole from its mask and the registered depth.
 //!
 //! Units are SI inside (metres, radians); files and people get millimetres where they say so.
