@@ -229,9 +229,10 @@ pub fn train_segmenter(
     };
     let started = Instant::now();
     let task = progress.task(TaskKind::Items("steps"), None, 0);
-    // One thread: the network's tensors are small, and on this 2-core machine thread hand-offs
-    // cost more than they save. The model file does not depend on the thread count.
-    let pool = thread_pool(Some(1))?;
+    // rayon's default threads: each crop of a batch is one task (milliseconds of work), and the
+    // batch's gradients are summed in its order, so the model file does not depend on the
+    // thread count.
+    let pool = thread_pool(None)?;
     let segmenter = pool
         .install(|| {
             train(&samples, &train_params, &mut |p| {
@@ -523,7 +524,7 @@ pub fn bench(
     };
     let learned = HoleDetector::learned(seg.clone(), DetectParams::default());
     let hough = HoleDetector::hough(DetectParams::default());
-    // Inference on one thread: a pool of one, in which candle's matrix products run too.
+    // Inference on one thread: a pool of one (the segmenter's network runs on the calling thread).
     let pool = one;
     let (mut tl, mut ts, mut th) = (Vec::new(), Vec::new(), Vec::new());
     pool.install(|| -> Result<(), LabError> {
