@@ -17,7 +17,7 @@ use rand_distr::{Distribution, StandardNormal};
 use rayon::prelude::*;
 
 use super::optics::Camera;
-use super::raycast::{Hit, Ray, RayCast};
+use super::raycast::{Hit, PreparedScene, Ray};
 use super::scene::Scene;
 use crate::image::{Frame, RgbImage};
 
@@ -34,15 +34,21 @@ struct Raw {
 /// Subsample offsets of an edge pixel (3×3, box filter).
 const SUBSAMPLES: [f64; 3] = [-1.0 / 3.0, 0.0, 1.0 / 3.0];
 
-fn shade(scene: &Scene, hit: &Hit, p: &Vector3<f64>, eye: &Vector3<f64>, d_ref: f64) -> [f64; 3] {
-    let light = &scene.light;
+fn shade(
+    scene: &PreparedScene,
+    hit: &Hit,
+    p: &Vector3<f64>,
+    eye: &Vector3<f64>,
+    d_ref: f64,
+) -> [f64; 3] {
+    let light = &scene.scene().light;
     let lp = Vector3::from(light.position_m);
     let lv = lp - p;
     let dist = lv.norm();
     let l = lv / dist;
     let cos = hit.n.dot(&l);
     let falloff = (d_ref / dist).powi(2);
-    let (direct, spec) = if cos > 0.0 && !scene.occluded(p, &hit.n, &lp) {
+    let (direct, spec) = if cos > 0.0 && !scene.occluded_to_light(p, &hit.n) {
         let v = (eye - p).normalize();
         let h = (l + v).normalize();
         let s = hit.specular * hit.n.dot(&h).max(0.0).powf(hit.shininess);
@@ -57,7 +63,7 @@ fn shade(scene: &Scene, hit: &Hit, p: &Vector3<f64>, eye: &Vector3<f64>, d_ref: 
 /// Radiance along the ray through image point (u, v), and the hit.
 fn radiance(
     camera: &Camera,
-    scene: &Scene,
+    scene: &PreparedScene,
     u: f64,
     v: f64,
     d_ref: f64,
@@ -67,7 +73,7 @@ fn radiance(
         o: eye,
         d: camera.ray_w(u, v),
     };
-    match scene.cast_ray(&ray, 100.0) {
+    match scene.cast_from_eye(&ray, 100.0) {
         Some(hit) => {
             let p = ray.o + ray.d * hit.t;
             (shade(scene, &hit, &p, &eye, d_ref), Some((hit, p)))
@@ -78,7 +84,7 @@ fn radiance(
 
 fn trace_pixel(
     camera: &Camera,
-    scene: &Scene,
+    scene: &PreparedScene,
     u: f64,
     v: f64,
     partner: &Vector3<f64>,
@@ -87,7 +93,7 @@ fn trace_pixel(
     let (rgb, hit) = radiance(camera, scene, u, v, d_ref);
     let (depth, id, cavity) = match hit {
         Some((hit, p)) => {
-            let seen = hit.n.dot(&(partner - p)) > 0.0 && !scene.occluded(&p, &hit.n, partner);
+            let seen = hit.n.dot(&(partner - p)) > 0.0 && !scene.occluded_to_partner(&p, &hit.n);
             let z = if seen {
                 camera.to_camera(&nalgebra::Point3::from(p)).z as f32
             } else {
@@ -136,6 +142,8 @@ pub fn render<R: Rng + ?Sized>(camera: &Camera, scene: &Scene, rng: &mut R) -> F
     // The light's fall-off is referenced to its height above the fixture's top plane (z = 0 of
     // W), which a cell knows without knowing where the hole is.
     let d_ref = scene.light.position_m[2].max(1e-3);
+    let eye = camera.position().coords;
+    let scene = &PreparedScene::new(scene, eye, camera.rotation(), partner);
     let mut raw = vec![Raw::default(); w * h];
     raw.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
         for (u, px) in row.iter_mut().enumerate() {

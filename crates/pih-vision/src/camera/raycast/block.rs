@@ -2,14 +2,14 @@
 
 use nalgebra::Vector3;
 
-use super::local::{rot_z, slab};
+use super::local::{Turn, rot_z, slab};
 use super::{EPS, Hit, Ray, RayCast};
 use crate::camera::scene::Block;
 
-impl RayCast for Block {
-    /// The entry face of a ray from outside (the top sees all the sky, the sides most of it).
-    fn cast_ray(&self, ray: &Ray, t_max: f64) -> Option<Hit> {
-        let (cos, sin) = (self.yaw_rad.cos(), self.yaw_rad.sin());
+impl Block {
+    /// [`RayCast::cast_ray`] with the box's yaw already turned into `yaw` (its cosine and sine).
+    pub(super) fn cast_ray_turned(&self, ray: &Ray, t_max: f64, yaw: Turn) -> Option<Hit> {
+        let (cos, sin) = (yaw.cos, yaw.sin);
         let c = Vector3::new(self.centre_m[0], self.centre_m[1], self.base_z_m);
         let o = rot_z(&(ray.o - c), cos, -sin);
         let d = rot_z(&ray.d, cos, -sin);
@@ -21,5 +21,12 @@ impl RayCast for Block {
         let sky = if n.z > 0.5 { 1.0 } else { 0.8 };
         let m = &self.material;
         Some(Hit::new(t0, rot_z(&n, cos, sin), m, m.albedo, sky))
+    }
+}
+
+impl RayCast for Block {
+    /// The entry face of a ray from outside (the top sees all the sky, the sides most of it).
+    fn cast_ray(&self, ray: &Ray, t_max: f64) -> Option<Hit> {
+        self.cast_ray_turned(ray, t_max, Turn::of(self.yaw_rad))
     }
 }

@@ -3,6 +3,7 @@
 
 use nalgebra::Vector3;
 
+use super::local::clearly_beyond;
 use super::{EPS, Hit, Ray, RayCast};
 use crate::camera::scene::Cylinder;
 
@@ -18,7 +19,12 @@ impl RayCast for Cylinder {
             let t = (top - o.z) / d.z;
             if t > EPS && t <= t_max && o.z > top {
                 let p = o + d * t;
-                let rr = (p.x - cx).hypot(p.y - cy);
+                let (px, py) = (p.x - cx, p.y - cy);
+                let rr = if clearly_beyond(px, py, self.radius_m) {
+                    f64::INFINITY
+                } else {
+                    px.hypot(py)
+                };
                 if rr <= self.radius_m {
                     let albedo = if rr < self.socket_radius_m {
                         [0.03, 0.03, 0.03]

@@ -6,14 +6,15 @@
 
 use nalgebra::Vector3;
 
-use super::local::{rot_z, slab};
+use super::local::{Turn, clearly_beyond, rot_z, slab};
 use super::{EPS, Hit, Ray, RayCast};
 use crate::camera::scene::{Cut, FixtureBlock};
 
 impl FixtureBlock {
-    /// The ray in F, and the cosine and sine of the fixture's yaw (to turn normals back to W).
-    fn to_local(&self, ray: &Ray) -> (Vector3<f64>, Vector3<f64>, f64, f64) {
-        let (cos, sin) = (self.yaw_rad.cos(), self.yaw_rad.sin());
+    /// The ray in F, and the cosine and sine of the fixture's yaw `yaw` (to turn normals back to
+    /// W).
+    fn to_local(&self, ray: &Ray, yaw: Turn) -> (Vector3<f64>, Vector3<f64>, f64, f64) {
+        let (cos, sin) = (yaw.cos, yaw.sin);
         let c = Vector3::new(self.hole_centre_m[0], self.hole_centre_m[1], 0.0);
         (
             rot_z(&(ray.o - c), cos, -sin),
@@ -33,9 +34,10 @@ impl FixtureBlock {
     }
 
     /// Whether a ray leaving a point on the block's surface (or inside one of its cuts) toward
-    /// +z-ish directions is stopped by the block. The point is given slightly off the surface.
-    pub(super) fn blocks(&self, ray: &Ray, t_max: f64) -> bool {
-        let (o, d, _, _) = self.to_local(ray);
+    /// +z-ish directions is stopped by the block. The point is given slightly off the surface;
+    /// `yaw` is the fixture's yaw turned into its cosine and sine.
+    pub(super) fn blocks(&self, ray: &Ray, t_max: f64, yaw: Turn) -> bool {
+        let (o, d, _, _) = self.to_local(ray, yaw);
         let (hx, hy) = (self.half_size_m[0], self.half_size_m[1]);
         let inside_box = o.z < 0.0 && o.x.abs() < hx && o.y.abs() < hy && o.z > -self.height_m;
         if inside_box {
@@ -53,15 +55,12 @@ impl FixtureBlock {
                 inside_here && (top.x - c.centre_m[0]).hypot(top.y - c.centre_m[1]) < c.top_radius()
             });
         }
-        self.cast_ray(ray, t_max).is_some()
+        self.cast_ray_turned(ray, t_max, yaw).is_some()
     }
-}
 
-impl RayCast for FixtureBlock {
-    /// The nearest hit of a ray from outside the block: its top face (painted by its marks),
-    /// the inside of a cut whose opening the ray enters, or a side.
-    fn cast_ray(&self, ray: &Ray, t_max: f64) -> Option<Hit> {
-        let (o, d, cos, sin) = self.to_local(ray);
+    /// [`RayCast::cast_ray`] with the fixture's yaw already turned into `yaw`.
+    pub(super) fn cast_ray_turned(&self, ray: &Ray, t_max: f64, yaw: Turn) -> Option<Hit> {
+        let (o, d, cos, sin) = self.to_local(ray, yaw);
         let (hx, hy) = (self.half_size_m[0], self.half_size_m[1]);
         let (t0, n, _) = slab(&o, &d, [-hx, -hy, -self.height_m], [hx, hy, 0.0])?;
         if t0 < EPS || t0 > t_max {
@@ -72,7 +71,7 @@ impl RayCast for FixtureBlock {
             let q = o + d * t0;
             for (ci, cut) in self.cuts.iter().enumerate() {
                 let (x, y) = (q.x - cut.centre_m[0], q.y - cut.centre_m[1]);
-                if x.hypot(y) < cut.top_radius() {
+                if !clearly_beyond(x, y, cut.top_radius()) && x.hypot(y) < cut.top_radius() {
                     let (s, nl, sky, part) = cut_interior(Vector3::new(x, y, q.z), &d, cut);
                     let t = t0 + s;
                     let id = 100 + 4 * ci as u32 + part;
@@ -85,6 +84,14 @@ impl RayCast for FixtureBlock {
         let side =
             2 + u32::from(n.x > 0.5) + 2 * u32::from(n.y.abs() > 0.5) + 4 * u32::from(n.y > 0.5);
         Some(Hit::new(t0, rot_z(&n, cos, sin), m, m.albedo, 0.8).with_id(side))
+    }
+}
+
+impl RayCast for FixtureBlock {
+    /// The nearest hit of a ray from outside the block: its top face (painted by its marks),
+    /// the inside of a cut whose opening the ray enters, or a side.
+    fn cast_ray(&self, ray: &Ray, t_max: f64) -> Option<Hit> {
+        self.cast_ray_turned(ray, t_max, Turn::of(self.yaw_rad))
     }
 }
 

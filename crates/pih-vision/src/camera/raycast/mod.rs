@@ -1,6 +1,7 @@
 //! Ray casting of a scene: the ray and hit types, the [`RayCast`] trait (the nearest hit of a
 //! ray with one primitive), one private file per primitive implementing it, and the scene's
-//! cast and shadow test built on them.
+//! cast built on them (trying every primitive), with the same cast and shadow test made fast for
+//! the rays of a frame in [`PreparedScene`] (bounding boxes, and fans of them by direction).
 //!
 //! Everything is in W, metres. A hit carries what the renderer shades with (normal, colour,
 //! highlight, the share of the sky it sees) and the id of the surface it is on, so that the
@@ -12,10 +13,15 @@ use nalgebra::Vector3;
 use crate::camera::scene::{Material, Scene};
 
 mod block;
+mod bounds;
 mod cylinder;
+mod fan;
 mod fixture;
 mod local;
+mod prepared;
 mod table;
+
+pub(crate) use prepared::PreparedScene;
 
 /// A ray in W with a unit direction.
 #[derive(Debug, Clone, Copy)]
@@ -88,7 +94,16 @@ impl Nearest<'_> {
     /// Casts the ray at `shape` up to the nearest hit so far; a hit there (a tie included: the
     /// later primitive wins, as the renderer always did) becomes the nearest, on surface `id(hit)`.
     fn offer(&mut self, shape: &impl RayCast, id: impl FnOnce(&Hit) -> u32) {
-        if let Some(h) = shape.cast_ray(self.ray, self.limit) {
+        self.offer_with(|ray, t_max| shape.cast_ray(ray, t_max), id);
+    }
+
+    /// [`Self::offer`] with the primitive's cast given as `cast(ray, t_max)`.
+    fn offer_with(
+        &mut self,
+        cast: impl FnOnce(&Ray, f64) -> Option<Hit>,
+        id: impl FnOnce(&Hit) -> u32,
+    ) {
+        if let Some(h) = cast(self.ray, self.limit) {
             self.limit = h.t;
             self.hit = Some(h.with_id(id(&h)));
         }
@@ -117,7 +132,9 @@ impl RayCast for Scene {
 }
 
 impl Scene {
-    /// Whether the segment from surface point `p` (normal `n`, W) to `target` (W) is blocked.
+    /// Whether the segment from surface point `p` (normal `n`, W) to `target` (W) is blocked,
+    /// trying every primitive: the reference that [`PreparedScene`]'s shadow tests must match.
+    #[cfg(test)]
     pub(crate) fn occluded(
         &self,
         p: &Vector3<f64>,
@@ -133,7 +150,8 @@ impl Scene {
         }
         let ray = Ray { o, d: v / len };
         // The fixture has its own test: a point inside a cut sees out only through the opening.
-        self.fixture.blocks(&ray, len)
+        self.fixture
+            .blocks(&ray, len, local::Turn::of(self.fixture.yaw_rad))
             || self
                 .cylinders
                 .iter()

@@ -36,7 +36,13 @@ pub struct Mark {
 impl Mark {
     /// Whether the paint covers point (x, y) of its face (the frame of `centre_m`, m).
     pub(crate) fn covers(&self, x: f64, y: f64) -> bool {
-        let r = (x - self.centre_m[0]).hypot(y - self.centre_m[1]);
+        let (dx, dy) = (x - self.centre_m[0], y - self.centre_m[1]);
+        // Most points are far from a mark: the squared distance rejects them without the
+        // `hypot`, by a relative margin (1e-9) far beyond its rounding, so no answer changes.
+        if dx * dx + dy * dy > self.radius_m * self.radius_m * (1.0 + 1e-9) {
+            return false;
+        }
+        let r = dx.hypot(dy);
         r <= self.radius_m && (self.ring_width_m <= 0.0 || r >= self.radius_m - self.ring_width_m)
     }
 }

@@ -1,0 +1,74 @@
+//! Conservative bounding boxes of the scene's primitives: axis-aligned boxes in W that hold a
+//! primitive and a margin, so that a ray which misses one cannot hit what is inside.
+
+use nalgebra::Vector3;
+
+use super::local::Turn;
+use crate::camera::scene::{Block, Cylinder, FixtureBlock};
+
+/// How much a bounding box is grown on every side, m. The exact tests place their hits within
+/// about 1e-15 m of the surface (and a box's slab test admits its faces exactly), so a micrometre
+/// is many orders of magnitude more than any rounding, and a negligible loss of culling.
+const MARGIN_M: f64 = 1e-6;
+
+/// An axis-aligned box in W, m.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Aabb {
+    /// Lowest corner, W, m.
+    pub lo: Vector3<f64>,
+    /// Highest corner, W, m.
+    pub hi: Vector3<f64>,
+}
+
+impl Aabb {
+    /// The box from `lo` to `hi` grown by the margin.
+    fn grown(lo: Vector3<f64>, hi: Vector3<f64>) -> Self {
+        let m = Vector3::repeat(MARGIN_M);
+        Self {
+            lo: lo - m,
+            hi: hi + m,
+        }
+    }
+
+    /// A box of half sizes (hx, hy) about (cx, cy), turned by `yaw` about z, from z0 to z1.
+    fn turned_box(c: [f64; 2], [hx, hy]: [f64; 2], yaw: Turn, z0: f64, z1: f64) -> Self {
+        let ex = yaw.cos.abs() * hx + yaw.sin.abs() * hy;
+        let ey = yaw.sin.abs() * hx + yaw.cos.abs() * hy;
+        Self::grown(
+            Vector3::new(c[0] - ex, c[1] - ey, z0),
+            Vector3::new(c[0] + ex, c[1] + ey, z1),
+        )
+    }
+
+    /// Around an upright cylinder.
+    pub(super) fn of_cylinder(c: &Cylinder) -> Self {
+        let (r, [x, y]) = (c.radius_m, c.centre_m);
+        Self::grown(
+            Vector3::new(x - r, y - r, c.base_z_m),
+            Vector3::new(x + r, y + r, c.base_z_m + c.height_m),
+        )
+    }
+
+    /// Around a box on the table, whose yaw is `yaw`.
+    pub(super) fn of_block(b: &Block, yaw: Turn) -> Self {
+        let [hx, hy, h] = b.size_m;
+        Self::turned_box(b.centre_m, [hx, hy], yaw, b.base_z_m, b.base_z_m + h)
+    }
+
+    /// Around the fixture block (its cuts are inside it), whose yaw is `yaw`.
+    pub(super) fn of_fixture(f: &FixtureBlock, yaw: Turn) -> Self {
+        Self::turned_box(f.hole_centre_m, f.half_size_m, yaw, -f.height_m, 0.0)
+    }
+
+    /// The eight corners.
+    pub(super) fn corners(&self) -> [Vector3<f64>; 8] {
+        let (l, h) = (&self.lo, &self.hi);
+        std::array::from_fn(|i| {
+            Vector3::new(
+                if i & 1 == 0 { l.x } else { h.x },
+                if i & 2 == 0 { l.y } else { h.y },
+                if i & 4 == 0 { l.z } else { h.z },
+            )
+        })
+    }
+}

@@ -1,0 +1,154 @@
+//! Which primitives the rays through one point can meet, by direction: a grid over the central
+//! projection of the primitives' bounding boxes from that point (the camera's eye for primary
+//! rays, the light or the stereo partner for shadow rays, which all end there).
+//!
+//! A ray from the point, or a segment ending at it, is a single point of that projection; a
+//! primitive it meets has a point on it, whose projection is the same and lies in the projection
+//! of the primitive's bounding box. So the primitives of the ray's grid cell are all it can
+//! meet, and the scene's order (which breaks ties between primitives) is kept in every cell.
+
+use nalgebra::{Matrix3, Vector3};
+
+use super::bounds::Aabb;
+
+/// Cells along each side of the grid.
+const CELLS: usize = 48;
+
+/// A primitive whose bounding box comes nearer than this to the fan's plane through the point
+/// (m, along the fan's axis) is not placed: it is tried for every ray.
+const NEAREST_M: f64 = 1e-3;
+
+/// Growth of a projected rectangle on each side (in the projection's units, tangents of the
+/// angle off the axis): far more than the rounding of a projection.
+const SLACK: f64 = 1e-9;
+
+/// Rays and segments through one point of W, sorted by direction into lists of primitives.
+#[derive(Debug, Clone)]
+pub(super) struct Fan {
+    /// The point, W, m.
+    pub centre: Vector3<f64>,
+    /// W → the fan's frame, whose z is the axis the directions are projected along.
+    to_fan: Matrix3<f64>,
+    /// The grid's lowest corner, and cells per unit of the projection, along x and y.
+    lo: [f64; 2],
+    per_unit: [f64; 2],
+    /// Where each cell's list starts in `items` (one more entry than cells).
+    start: Vec<u32>,
+    items: Vec<u32>,
+    /// The primitives that may be met outside the grid (the ones not placed).
+    outside: Vec<u32>,
+    /// Every primitive: for a direction the grid cannot place.
+    all: Vec<u32>,
+}
+
+impl Fan {
+    /// The fan through `centre` (W, m) with the frame `to_fan` (W → fan; its z should point at
+    /// the primitives) of the primitives bounded by `bounds` (numbered by their index).
+    pub(super) fn new(centre: Vector3<f64>, to_fan: Matrix3<f64>, bounds: &[Aabb]) -> Self {
+        let rects: Vec<Option<[f64; 4]>> = bounds
+            .iter()
+            .map(|b| project(&centre, &to_fan, b))
+            .collect();
+        let mut lo = [f64::INFINITY; 2];
+        let mut hi = [f64::NEG_INFINITY; 2];
+        for r in rects.iter().flatten() {
+            lo = [lo[0].min(r[0]), lo[1].min(r[1])];
+            hi = [hi[0].max(r[2]), hi[1].max(r[3])];
+        }
+        let placed = lo[0] <= hi[0];
+        let per_unit = if placed {
+            [0, 1].map(|k| CELLS as f64 / (hi[k] - lo[k]).max(1e-12))
+        } else {
+            [0.0; 2]
+        };
+        let n = if placed { CELLS } else { 0 };
+        let cell = |q: f64, k: usize| {
+            (((q - lo[k]) * per_unit[k]).floor().max(0.0) as usize).min(n.saturating_sub(1))
+        };
+        let mut lists = vec![Vec::new(); n * n];
+        let mut outside = Vec::new();
+        for (i, r) in rects.iter().enumerate() {
+            let i = i as u32;
+            match r {
+                Some(r) => {
+                    for y in cell(r[1], 1)..=cell(r[3], 1) {
+                        for x in cell(r[0], 0)..=cell(r[2], 0) {
+                            lists[y * n + x].push(i);
+                        }
+                    }
+                }
+                None => {
+                    outside.push(i);
+                    lists.iter_mut().for_each(|l| l.push(i));
+                }
+            }
+        }
+        let mut start = Vec::with_capacity(lists.len() + 1);
+        let mut items = Vec::new();
+        start.push(0);
+        for l in &lists {
+            items.extend_from_slice(l);
+            start.push(items.len() as u32);
+        }
+        Self {
+            centre,
+            to_fan,
+            lo,
+            per_unit,
+            start,
+            items,
+            outside,
+            all: (0..bounds.len() as u32).collect(),
+        }
+    }
+
+    /// The primitives (in the scene's order) that a ray from the centre along `w`, or a segment
+    /// from the centre + `w` to the centre, can meet (W; any length).
+    pub(super) fn along(&self, w: &Vector3<f64>) -> &[u32] {
+        let c = self.to_fan * w;
+        if !(c.z > 0.0) {
+            return &self.all;
+        }
+        let (qx, qy) = (c.x / c.z, c.y / c.z);
+        if !(qx.is_finite() && qy.is_finite()) {
+            return &self.all;
+        }
+        let fx = (qx - self.lo[0]) * self.per_unit[0];
+        let fy = (qy - self.lo[1]) * self.per_unit[1];
+        let n = CELLS as f64;
+        if !(fx >= 0.0 && fx < n && fy >= 0.0 && fy < n) || self.start.len() == 1 {
+            return &self.outside;
+        }
+        let i = fy as usize * CELLS + fx as usize;
+        &self.items[self.start[i] as usize..self.start[i + 1] as usize]
+    }
+}
+
+/// The rectangle [x0, y0, x1, y1] (grown by the slack) that holds the central projection of box
+/// `b` from `centre` along the fan's z, or `None` where the box is not wholly in front.
+fn project(centre: &Vector3<f64>, to_fan: &Matrix3<f64>, b: &Aabb) -> Option<[f64; 4]> {
+    let mut r = [
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    ];
+    for p in b.corners() {
+        let c = to_fan * (p - centre);
+        if !(c.z > NEAREST_M) {
+            return None;
+        }
+        let (x, y) = (c.x / c.z, c.y / c.z);
+        r = [r[0].min(x), r[1].min(y), r[2].max(x), r[3].max(y)];
+    }
+    // The projection of a box wholly in front is the convex hull of its corners' projections.
+    let s = |v: f64| SLACK * (1.0 + v.abs());
+    r.iter().all(|v| v.is_finite()).then(|| {
+        [
+            r[0] - s(r[0]),
+            r[1] - s(r[1]),
+            r[2] + s(r[2]),
+            r[3] + s(r[3]),
+        ]
+    })
+}

@@ -1,0 +1,253 @@
+//! A scene made ready for the many rays of one frame: the cosines and sines of the yaws and of
+//! the table's grain computed once, and for the camera's eye, the light and the stereo partner a
+//! [`Fan`] of the primitives each direction can meet, so that a ray runs the exact tests of a few
+//! primitives instead of all of them. The answers are exactly those of the scene's own
+//! [`RayCast`](super::RayCast) cast and its shadow test: the same primitives that can hit are
+//! tried in the same order with the same arithmetic.
+
+use nalgebra::{Matrix3, Vector3};
+
+use super::bounds::Aabb;
+use super::fan::Fan;
+use super::local::Turn;
+use super::{Hit, Nearest, Ray};
+use crate::camera::scene::Scene;
+
+/// A scene with its per-frame constants, for rays from one eye and shadow rays to two points.
+///
+/// Primitives are numbered 0 (the fixture), 1 to n (the cylinders), then the boxes: the order of
+/// the scene's cast.
+#[derive(Debug, Clone)]
+pub(crate) struct PreparedScene<'a> {
+    scene: &'a Scene,
+    fixture_yaw: Turn,
+    box_yaws: Vec<Turn>,
+    grain: Turn,
+    eye: Fan,
+    light: Fan,
+    partner: Fan,
+}
+
+/// One primitive of the numbering.
+enum Part {
+    Fixture,
+    Cylinder(usize),
+    Box(usize),
+}
+
+impl<'a> PreparedScene<'a> {
+    /// `scene` prepared for primary rays from `eye` (W, m) of a camera whose frame turns by
+    /// `cam_to_w` (W ← C, its z the optical axis), and for shadow rays toward the scene's light
+    /// and toward `partner` (W, m), the stereo partner's centre.
+    pub(crate) fn new(
+        scene: &'a Scene,
+        eye: Vector3<f64>,
+        cam_to_w: &Matrix3<f64>,
+        partner: Vector3<f64>,
+    ) -> Self {
+        let fixture_yaw = Turn::of(scene.fixture.yaw_rad);
+        let box_yaws: Vec<Turn> = scene.boxes.iter().map(|b| Turn::of(b.yaw_rad)).collect();
+        let bounds: Vec<Aabb> = std::iter::once(Aabb::of_fixture(&scene.fixture, fixture_yaw))
+            .chain(scene.cylinders.iter().map(Aabb::of_cylinder))
+            .chain(
+                scene
+                    .boxes
+                    .iter()
+                    .zip(&box_yaws)
+                    .map(|(b, &y)| Aabb::of_block(b, y)),
+            )
+            .collect();
+        let w_to_cam = cam_to_w.transpose();
+        // Looking down from the light: what its shadow rays can meet lies below it.
+        let down = Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, -1.0));
+        Self {
+            scene,
+            fixture_yaw,
+            box_yaws,
+            grain: Turn::of(scene.table.grain[1]),
+            eye: Fan::new(eye, w_to_cam, &bounds),
+            light: Fan::new(Vector3::from(scene.light.position_m), down, &bounds),
+            partner: Fan::new(partner, w_to_cam, &bounds),
+        }
+    }
+
+    /// The scene.
+    pub(crate) fn scene(&self) -> &'a Scene {
+        self.scene
+    }
+
+    fn part(&self, i: u32) -> Part {
+        let (i, nc) = (i as usize, self.scene.cylinders.len());
+        match i {
+            0 => Part::Fixture,
+            _ if i <= nc => Part::Cylinder(i - 1),
+            _ => Part::Box(i - 1 - nc),
+        }
+    }
+
+    /// The scene's cast (`RayCast::cast_ray` of [`Scene`]) of a ray from the eye: the same hit,
+    /// distance, normal and surface id. `ray.o` must be the eye given to [`Self::new`].
+    pub(crate) fn cast_from_eye(&self, ray: &Ray, t_max: f64) -> Option<Hit> {
+        debug_assert_eq!(ray.o, self.eye.centre);
+        let s = self.scene;
+        let mut nearest = Nearest {
+            ray,
+            limit: t_max,
+            hit: None,
+        };
+        nearest.offer_with(|r, t| s.table.cast_ray_turned(r, t, self.grain), |h| h.id);
+        for &i in self.eye.along(&ray.d) {
+            match self.part(i) {
+                Part::Fixture => nearest.offer_with(
+                    |r, t| s.fixture.cast_ray_turned(r, t, self.fixture_yaw),
+                    |h| h.id,
+                ),
+                Part::Cylinder(k) => nearest.offer(&s.cylinders[k], |h| {
+                    1000 + 2 * k as u32 + u32::from(h.n.z > 0.5)
+                }),
+                Part::Box(k) => nearest.offer_with(
+                    |r, t| s.boxes[k].cast_ray_turned(r, t, self.box_yaws[k]),
+                    |_| 2000 + k as u32,
+                ),
+            }
+        }
+        nearest.hit
+    }
+
+    /// The scene's shadow test (`Scene::occluded`) of the segment from surface point `p` (normal
+    /// `n`, W) to the light.
+    pub(crate) fn occluded_to_light(&self, p: &Vector3<f64>, n: &Vector3<f64>) -> bool {
+        self.occluded(p, n, &self.light)
+    }
+
+    /// The scene's shadow test of the segment from surface point `p` (normal `n`, W) to the
+    /// stereo partner.
+    pub(crate) fn occluded_to_partner(&self, p: &Vector3<f64>, n: &Vector3<f64>) -> bool {
+        self.occluded(p, n, &self.partner)
+    }
+
+    fn occluded(&self, p: &Vector3<f64>, n: &Vector3<f64>, fan: &Fan) -> bool {
+        // As `Scene::occluded`: start just off the surface.
+        let o = p + n * 2e-6;
+        let v = fan.centre - o;
+        let len = v.norm();
+        if len < 1e-12 {
+            return false;
+        }
+        let ray = Ray { o, d: v / len };
+        let s = self.scene;
+        // Which primitives block a segment does not depend on the order they are tried in.
+        fan.along(&(o - fan.centre))
+            .iter()
+            .any(|&i| match self.part(i) {
+                Part::Fixture => s.fixture.blocks(&ray, len, self.fixture_yaw),
+                Part::Cylinder(k) => super::RayCast::cast_ray(&s.cylinders[k], &ray, len).is_some(),
+                Part::Box(k) => s.boxes[k]
+                    .cast_ray_turned(&ray, len, self.box_yaws[k])
+                    .is_some(),
+            })
+            || s.table.cast_ray_turned(&ray, len, self.grain).is_some()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::CameraParams;
+    use crate::camera::raycast::RayCast;
+    use crate::camera::scene::SceneParams;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Bit for bit the same answer.
+    fn same(a: &Option<Hit>, b: &Option<Hit>) -> bool {
+        match (a, b) {
+            (None, None) => true,
+            (Some(a), Some(b)) => {
+                let bits = |h: &Hit| {
+                    let mut v = vec![h.t, h.sky, h.specular, h.shininess];
+                    v.extend(h.n.iter());
+                    v.extend(h.albedo);
+                    v.into_iter().map(f64::to_bits).collect::<Vec<_>>()
+                };
+                a.id == b.id && bits(a) == bits(b)
+            }
+            _ => false,
+        }
+    }
+
+    fn unit(rng: &mut ChaCha8Rng) -> Vector3<f64> {
+        loop {
+            let v = Vector3::from_fn(|_, _| rng.random_range(-1.0..1.0));
+            if v.norm() > 0.1 && v.norm() < 1.0 {
+                return v.normalize();
+            }
+        }
+    }
+
+    #[test]
+    fn prepared_cast_and_shadow_tests_match_trying_every_primitive() {
+        let camera = CameraParams::default().camera().unwrap();
+        let eye = camera.position().coords;
+        let partner = eye + camera.rotation() * Vector3::new(0.05, 0.0, 0.0);
+        let k = *camera.intrinsics();
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let (mut hits, mut shadowed) = (0, 0);
+        for params in [SceneParams::default(), SceneParams::hard()] {
+            for _ in 0..12 {
+                let scene = Scene::random(&params, &mut rng).unwrap();
+                let light = Vector3::from(scene.light.position_m);
+                let prepared = PreparedScene::new(&scene, eye, camera.rotation(), partner);
+                let bounds: Vec<Aabb> =
+                    std::iter::once(Aabb::of_fixture(&scene.fixture, prepared.fixture_yaw))
+                        .chain(scene.cylinders.iter().map(Aabb::of_cylinder))
+                        .collect();
+                for _ in 0..1500 {
+                    // Through the image (a little beyond it too), at the bounding boxes of the
+                    // fixture and the cylinders (edges, rims), or in any direction at all.
+                    let d = match rng.random_range(0..10u8) {
+                        0..5 => camera.ray_w(
+                            rng.random_range(-20.0..f64::from(k.width) + 20.0),
+                            rng.random_range(-20.0..f64::from(k.height) + 20.0),
+                        ),
+                        5..9 => {
+                            let b = &bounds[rng.random_range(0..bounds.len())];
+                            let p = Vector3::from_fn(|i, _| {
+                                let (lo, hi) = (b.lo[i], b.hi[i]);
+                                *[lo, hi, rng.random_range(lo..hi)]
+                                    .get(rng.random_range(0..3usize))
+                                    .unwrap()
+                            });
+                            (p - eye).normalize()
+                        }
+                        _ => unit(&mut rng),
+                    };
+                    let ray = Ray { o: eye, d };
+                    let slow = scene.cast_ray(&ray, 100.0);
+                    assert!(same(&prepared.cast_from_eye(&ray, 100.0), &slow), "{d}");
+                    let mut from = vec![(
+                        Vector3::new(
+                            rng.random_range(-0.3..0.3),
+                            rng.random_range(-0.3..0.3),
+                            rng.random_range(-0.06..0.1),
+                        ),
+                        unit(&mut rng),
+                    )];
+                    if let Some(h) = slow {
+                        hits += 1;
+                        from.push((ray.o + ray.d * h.t, h.n));
+                    }
+                    for (p, n) in from {
+                        let to_light = scene.occluded(&p, &n, &light);
+                        shadowed += usize::from(to_light);
+                        assert_eq!(prepared.occluded_to_light(&p, &n), to_light, "{p} {n}");
+                        let to_partner = scene.occluded(&p, &n, &partner);
+                        assert_eq!(prepared.occluded_to_partner(&p, &n), to_partner);
+                    }
+                }
+            }
+        }
+        // The rays did meet the scene, and some points were in shadow.
+        assert!(hits > 20_000 && shadowed > 1000, "{hits} {shadowed}");
+    }
+}
