@@ -111,22 +111,36 @@ fn trace_pixel(
     }
 }
 
-/// Whether pixel `i` sits on an edge: a 4-neighbour shows another surface or a clearly
-/// different radiance.
-fn is_edge(raw: &[Raw], w: usize, h: usize, u: usize, v: usize) -> bool {
-    let p = &raw[v * w + u];
-    let lum = |q: &Raw| q.rgb[0] + q.rgb[1] + q.rgb[2];
-    let lp = lum(p);
-    [(1isize, 0isize), (-1, 0), (0, 1), (0, -1)]
-        .iter()
-        .any(|&(du, dv)| {
-            let (x, y) = (u as isize + du, v as isize + dv);
-            if x < 0 || y < 0 || x as usize >= w || y as usize >= h {
-                return false;
-            }
-            let q = &raw[y as usize * w + x as usize];
-            q.id != p.id || (lum(q) - lp).abs() > 0.03 * (lum(q) + lp).max(0.05)
-        })
+/// Whether pixel (u, v) sits on an edge: a 4-neighbour shows another surface or a clearly
+/// different radiance. `lum` holds each pixel's `rgb[0] + rgb[1] + rgb[2]` (computed once, not
+/// once per neighbour).
+fn is_edge(raw: &[Raw], lum: &[f32], w: usize, h: usize, u: usize, v: usize) -> bool {
+    let i = v * w + u;
+    let (id, lp) = (raw[i].id, lum[i]);
+    let differs =
+        |j: usize| raw[j].id != id || (lum[j] - lp).abs() > 0.03 * (lum[j] + lp).max(0.05);
+    (u + 1 < w && differs(i + 1))
+        || (u > 0 && differs(i - 1))
+        || (v + 1 < h && differs(i + w))
+        || (v > 0 && differs(i - w))
+}
+
+/// The 8-bit value of linear intensity `lin` (in [0, 1]) after gamma 2.2 and `noise` (in 8-bit
+/// steps): exactly `(lin.powf(1.0 / 2.2) * 255.0 + noise).round().clamp(0.0, 255.0) as u8`.
+fn encode(lin: f64, noise: f64) -> u8 {
+    // f32's powf costs a fraction of f64's pow and is within 1.5e-7 of it on [0, 1] (under an
+    // ulp of f32, the rounding of `lin` and of the exponent to f32), 4e-5 once scaled to 255.
+    // Rounding depends only on which two half-integers a value lies between, so where the cheap
+    // value is more than 1e-3 (25 times that) from a half-integer the byte is the exact one;
+    // elsewhere, about one value in 500, the exact expression decides.
+    let cheap = f64::from((lin as f32).powf((1.0 / 2.2) as f32)) * 255.0 + noise;
+    let r = cheap.round();
+    let val = if (cheap - r).abs() < 0.499 {
+        r
+    } else {
+        (lin.powf(1.0 / 2.2) * 255.0 + noise).round()
+    };
+    val.clamp(0.0, 255.0) as u8
 }
 
 /// Renders `scene` as `camera` sees it, with the camera's noise drawn from `rng`.
@@ -151,12 +165,13 @@ pub fn render<R: Rng + ?Sized>(camera: &Camera, scene: &Scene, rng: &mut R) -> F
         }
     });
     // Edge pixels (other surface or contrast beside them) average 3×3 rays instead of one.
+    let lum: Vec<f32> = raw.iter().map(|q| q.rgb[0] + q.rgb[1] + q.rgb[2]).collect();
     let smooth: Vec<[f32; 3]> = (0..h)
         .into_par_iter()
         .flat_map_iter(|v| {
-            let raw = &raw;
+            let (raw, lum) = (&raw, &lum);
             (0..w).map(move |u| {
-                if !is_edge(raw, w, h, u, v) {
+                if !is_edge(raw, lum, w, h, u, v) {
                     return raw[v * w + u].rgb;
                 }
                 let mut acc = [0.0f64; 3];
@@ -188,8 +203,7 @@ pub fn render<R: Rng + ?Sized>(camera: &Camera, scene: &Scene, rng: &mut R) -> F
         for (c, o) in out.iter_mut().enumerate() {
             let lin = (f64::from(px.rgb[c]) * exposure).clamp(0.0, 1.0);
             let n: f64 = StandardNormal.sample(rng);
-            let val = lin.powf(1.0 / 2.2) * 255.0 + n * noise.color_noise;
-            *o = val.round().clamp(0.0, 255.0) as u8;
+            *o = encode(lin, n * noise.color_noise);
         }
     }
 
@@ -239,5 +253,50 @@ pub fn render<R: Rng + ?Sized>(camera: &Camera, scene: &Scene, rng: &mut R) -> F
         color,
         depth_m: depth,
         camera: camera.params,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    fn exact(lin: f64, noise: f64) -> u8 {
+        (lin.powf(1.0 / 2.2) * 255.0 + noise)
+            .round()
+            .clamp(0.0, 255.0) as u8
+    }
+
+    #[test]
+    fn encode_gives_the_bytes_of_the_exact_gamma() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let special = [
+            0.0,
+            1.0,
+            1e-300,
+            1e-40,
+            1e-12,
+            0.5,
+            f64::from(f32::MIN_POSITIVE),
+        ];
+        for i in 0..2_000_000u32 {
+            let lin = match i % 4 {
+                0 => special[rng.random_range(0..special.len())],
+                1 => rng.random_range(0.0..1e-3),
+                _ => rng.random_range(0.0..=1.0),
+            };
+            let noise = match i % 3 {
+                // Right at a rounding boundary, or a hair either side of it.
+                0 => {
+                    let k = f64::from(rng.random_range(-2..258i32)) + 0.5;
+                    let hair =
+                        [0.0, 1e-12, -1e-12, 1e-6, -1e-6, 4e-4, -4e-4][rng.random_range(0..7)];
+                    k - lin.powf(1.0 / 2.2) * 255.0 + hair
+                }
+                _ => rng.random_range(-6.0..6.0),
+            };
+            assert_eq!(encode(lin, noise), exact(lin, noise), "{lin} {noise}");
+        }
     }
 }

@@ -60,6 +60,22 @@ impl Aabb {
         Self::turned_box(f.hole_centre_m, f.half_size_m, yaw, -f.height_m, 0.0)
     }
 
+    /// Whether the segment from `o` (W, m) along a direction for parameters 0 to `s_max` can meet
+    /// the box, given `inv`, the direction's [`inverse`]. Conservative by a relative 1e-9 on the
+    /// parameters, and true for a NaN origin.
+    #[inline]
+    pub(super) fn meets(&self, o: &Vector3<f64>, inv: &Vector3<f64>, s_max: f64) -> bool {
+        let (mut s0, mut s1): (f64, f64) = (-1e-9, s_max * (1.0 + 1e-9) + 1e-9);
+        for k in 0..3 {
+            let a = (self.lo[k] - o[k]) * inv[k];
+            let b = (self.hi[k] - o[k]) * inv[k];
+            let (near, far) = if a <= b { (a, b) } else { (b, a) };
+            s0 = s0.max(near);
+            s1 = s1.min(far);
+        }
+        s0 <= s1
+    }
+
     /// The eight corners.
     pub(super) fn corners(&self) -> [Vector3<f64>; 8] {
         let (l, h) = (&self.lo, &self.hi);
@@ -71,4 +87,11 @@ impl Aabb {
             )
         })
     }
+}
+
+/// 1 / `dir` per component, for [`Aabb::meets`], with components nearer to 0 than 1e-300 taken as
+/// 1e-300: the products stay finite (never 0 × ∞), and a ray parallel to a slab is still in
+/// it exactly where its origin is.
+pub(super) fn inverse(dir: &Vector3<f64>) -> Vector3<f64> {
+    dir.map(|x| 1.0 / if x.abs() < 1e-300 { 1e-300 } else { x })
 }

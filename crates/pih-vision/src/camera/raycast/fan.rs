@@ -55,17 +55,19 @@ impl Fan {
             lo = [lo[0].min(r[0]), lo[1].min(r[1])];
             hi = [hi[0].max(r[2]), hi[1].max(r[3])];
         }
-        let placed = lo[0] <= hi[0];
-        let per_unit = if placed {
-            [0, 1].map(|k| CELLS as f64 / (hi[k] - lo[k]).max(1e-12))
+        // With nothing placed, every direction falls in the first cell, which holds everything.
+        let (lo, per_unit) = if lo[0] <= hi[0] {
+            (
+                lo,
+                [0, 1].map(|k| CELLS as f64 / (hi[k] - lo[k]).max(1e-12)),
+            )
         } else {
-            [0.0; 2]
+            ([0.0; 2], [0.0; 2])
         };
-        let n = if placed { CELLS } else { 0 };
         let cell = |q: f64, k: usize| {
-            (((q - lo[k]) * per_unit[k]).floor().max(0.0) as usize).min(n.saturating_sub(1))
+            (((q - lo[k]) * per_unit[k]).floor().max(0.0) as usize).min(CELLS - 1)
         };
-        let mut lists = vec![Vec::new(); n * n];
+        let mut lists = vec![Vec::new(); CELLS * CELLS];
         let mut outside = Vec::new();
         for (i, r) in rects.iter().enumerate() {
             let i = i as u32;
@@ -73,7 +75,7 @@ impl Fan {
                 Some(r) => {
                     for y in cell(r[1], 1)..=cell(r[3], 1) {
                         for x in cell(r[0], 0)..=cell(r[2], 0) {
-                            lists[y * n + x].push(i);
+                            lists[y * CELLS + x].push(i);
                         }
                     }
                 }
@@ -104,23 +106,24 @@ impl Fan {
 
     /// The primitives (in the scene's order) that a ray from the centre along `w`, or a segment
     /// from the centre + `w` to the centre, can meet (W; any length).
+    #[inline]
     pub(super) fn along(&self, w: &Vector3<f64>) -> &[u32] {
         let c = self.to_fan * w;
-        if !(c.z > 0.0) {
-            return &self.all;
+        if c.z > 0.0 {
+            // A reciprocal instead of two divisions: its rounding is far inside the slack.
+            let inv = 1.0 / c.z;
+            let fx = (c.x * inv - self.lo[0]) * self.per_unit[0];
+            let fy = (c.y * inv - self.lo[1]) * self.per_unit[1];
+            let n = CELLS as f64;
+            if fx >= 0.0 && fx < n && fy >= 0.0 && fy < n {
+                let i = fy as u32 as usize * CELLS + fx as u32 as usize;
+                return &self.items[self.start[i] as usize..self.start[i + 1] as usize];
+            }
+            if !fx.is_nan() && !fy.is_nan() {
+                return &self.outside;
+            }
         }
-        let (qx, qy) = (c.x / c.z, c.y / c.z);
-        if !(qx.is_finite() && qy.is_finite()) {
-            return &self.all;
-        }
-        let fx = (qx - self.lo[0]) * self.per_unit[0];
-        let fy = (qy - self.lo[1]) * self.per_unit[1];
-        let n = CELLS as f64;
-        if !(fx >= 0.0 && fx < n && fy >= 0.0 && fy < n) || self.start.len() == 1 {
-            return &self.outside;
-        }
-        let i = fy as usize * CELLS + fx as usize;
-        &self.items[self.start[i] as usize..self.start[i + 1] as usize]
+        &self.all
     }
 }
 
@@ -135,7 +138,7 @@ fn project(centre: &Vector3<f64>, to_fan: &Matrix3<f64>, b: &Aabb) -> Option<[f6
     ];
     for p in b.corners() {
         let c = to_fan * (p - centre);
-        if !(c.z > NEAREST_M) {
+        if c.z <= NEAREST_M || c.z.is_nan() {
             return None;
         }
         let (x, y) = (c.x / c.z, c.y / c.z);

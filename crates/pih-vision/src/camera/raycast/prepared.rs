@@ -7,7 +7,7 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::bounds::Aabb;
+use super::bounds::{Aabb, inverse};
 use super::fan::Fan;
 use super::local::Turn;
 use super::{Hit, Nearest, Ray};
@@ -23,6 +23,7 @@ pub(crate) struct PreparedScene<'a> {
     fixture_yaw: Turn,
     box_yaws: Vec<Turn>,
     grain: Turn,
+    bounds: Vec<Aabb>,
     eye: Fan,
     light: Fan,
     partner: Fan,
@@ -68,6 +69,7 @@ impl<'a> PreparedScene<'a> {
             eye: Fan::new(eye, w_to_cam, &bounds),
             light: Fan::new(Vector3::from(scene.light.position_m), down, &bounds),
             partner: Fan::new(partner, w_to_cam, &bounds),
+            bounds,
         }
     }
 
@@ -90,13 +92,19 @@ impl<'a> PreparedScene<'a> {
     pub(crate) fn cast_from_eye(&self, ray: &Ray, t_max: f64) -> Option<Hit> {
         debug_assert_eq!(ray.o, self.eye.centre);
         let s = self.scene;
+        // The table comes first in the scene's order; its colour (two sines) is only worked out
+        // if nothing after it is as near.
+        let table = s.table.distance(ray, t_max);
         let mut nearest = Nearest {
             ray,
-            limit: t_max,
+            limit: table.unwrap_or(t_max),
             hit: None,
         };
-        nearest.offer_with(|r, t| s.table.cast_ray_turned(r, t, self.grain), |h| h.id);
+        let inv = inverse(&ray.d);
         for &i in self.eye.along(&ray.d) {
+            if !self.bounds[i as usize].meets(&ray.o, &inv, nearest.limit) {
+                continue;
+            }
             match self.part(i) {
                 Part::Fixture => nearest.offer_with(
                     |r, t| s.fixture.cast_ray_turned(r, t, self.fixture_yaw),
@@ -111,7 +119,10 @@ impl<'a> PreparedScene<'a> {
                 ),
             }
         }
-        nearest.hit
+        match (nearest.hit, table) {
+            (None, Some(t)) => Some(s.table.hit_at(ray, t, self.grain)),
+            (hit, _) => hit,
+        }
     }
 
     /// The scene's shadow test (`Scene::occluded`) of the segment from surface point `p` (normal
@@ -130,15 +141,21 @@ impl<'a> PreparedScene<'a> {
         // As `Scene::occluded`: start just off the surface.
         let o = p + n * 2e-6;
         let v = fan.centre - o;
+        let list = fan.along(&-v);
+        if list.is_empty() && v.z >= 0.0 {
+            // Only the table is left, and a segment that does not go down never meets it.
+            return false;
+        }
         let len = v.norm();
         if len < 1e-12 {
             return false;
         }
         let ray = Ray { o, d: v / len };
         let s = self.scene;
+        let inv = inverse(&v);
         // Which primitives block a segment does not depend on the order they are tried in.
-        fan.along(&(o - fan.centre))
-            .iter()
+        list.iter()
+            .filter(|&&i| self.bounds[i as usize].meets(&o, &inv, 1.0))
             .any(|&i| match self.part(i) {
                 Part::Fixture => s.fixture.blocks(&ray, len, self.fixture_yaw),
                 Part::Cylinder(k) => super::RayCast::cast_ray(&s.cylinders[k], &ray, len).is_some(),
@@ -146,7 +163,7 @@ impl<'a> PreparedScene<'a> {
                     .cast_ray_turned(&ray, len, self.box_yaws[k])
                     .is_some(),
             })
-            || s.table.cast_ray_turned(&ray, len, self.grain).is_some()
+            || s.table.distance(&ray, len).is_some()
     }
 }
 

@@ -7,16 +7,21 @@ use super::{EPS, Hit, Ray, RayCast};
 use crate::camera::scene::Table;
 
 impl Table {
-    /// [`RayCast::cast_ray`] with the grain's direction already turned into `grain` (its cosine
-    /// and sine).
-    pub(super) fn cast_ray_turned(&self, ray: &Ray, t_max: f64, grain: Turn) -> Option<Hit> {
+    /// The distance along `ray` at which it comes down onto the table, if it does within
+    /// `t_max` (m): the test of [`RayCast::cast_ray`] without the colour, for shadow rays and for
+    /// rays that something nearer may still stop.
+    pub(super) fn distance(&self, ray: &Ray, t_max: f64) -> Option<f64> {
         if ray.d.z >= -1e-15 || ray.o.z <= self.z_m {
             return None;
         }
         let t = (self.z_m - ray.o.z) / ray.d.z;
-        if t <= EPS || t > t_max {
-            return None;
-        }
+        // Written as the cast always was, so that even a NaN distance is answered the same.
+        if t <= EPS || t > t_max { None } else { Some(t) }
+    }
+
+    /// The hit of `ray` on the table at distance `t` (from [`Self::distance`]), with the grain's
+    /// direction already turned into `grain` (its cosine and sine).
+    pub(super) fn hit_at(&self, ray: &Ray, t: f64, grain: Turn) -> Hit {
         let p = ray.o + ray.d * t;
         let albedo = match self.marks.iter().rev().find(|m| m.covers(p.x, p.y)) {
             Some(m) => m.color,
@@ -27,13 +32,14 @@ impl Table {
                 self.material.albedo.map(|v| (v * g).clamp(0.0, 1.0))
             }
         };
-        Some(Hit::new(t, Vector3::z(), &self.material, albedo, 1.0))
+        Hit::new(t, Vector3::z(), &self.material, albedo, 1.0)
     }
 }
 
 impl RayCast for Table {
     /// The hit of a ray coming down onto the table: the last mark painted there, else the grain.
     fn cast_ray(&self, ray: &Ray, t_max: f64) -> Option<Hit> {
-        self.cast_ray_turned(ray, t_max, Turn::of(self.grain[1]))
+        let t = self.distance(ray, t_max)?;
+        Some(self.hit_at(ray, t, Turn::of(self.grain[1])))
     }
 }
