@@ -7,6 +7,7 @@
 //! throughout; depth is the z coordinate in C.
 
 pub mod calibration;
+mod gamma;
 mod optics;
 mod raycast;
 mod render;

@@ -16,8 +16,9 @@ use rand::{Rng, RngExt};
 use rand_distr::{Distribution, StandardNormal};
 use rayon::prelude::*;
 
+use super::gamma::{Gamma, encode};
 use super::optics::Camera;
-use super::raycast::{Hit, PreparedScene, Ray};
+use super::raycast::{Hit, PreparedScene};
 use super::scene::Scene;
 use crate::image::{Frame, RgbImage};
 
@@ -69,11 +70,8 @@ fn radiance(
     d_ref: f64,
 ) -> ([f64; 3], Option<(Hit, Vector3<f64>)>) {
     let eye = camera.position().coords;
-    let ray = Ray {
-        o: eye,
-        d: camera.ray_w(u, v),
-    };
-    match scene.cast_from_eye(&ray, 100.0) {
+    let (ray, hit) = scene.cast_pixel(u, v, 100.0);
+    match hit {
         Some(hit) => {
             let p = ray.o + ray.d * hit.t;
             (shade(scene, &hit, &p, &eye, d_ref), Some((hit, p)))
@@ -111,36 +109,29 @@ fn trace_pixel(
     }
 }
 
-/// Whether pixel (u, v) sits on an edge: a 4-neighbour shows another surface or a clearly
-/// different radiance. `lum` holds each pixel's `rgb[0] + rgb[1] + rgb[2]` (computed once, not
-/// once per neighbour).
-fn is_edge(raw: &[Raw], lum: &[f32], w: usize, h: usize, u: usize, v: usize) -> bool {
-    let i = v * w + u;
-    let (id, lp) = (raw[i].id, lum[i]);
-    let differs =
-        |j: usize| raw[j].id != id || (lum[j] - lp).abs() > 0.03 * (lum[j] + lp).max(0.05);
-    (u + 1 < w && differs(i + 1))
-        || (u > 0 && differs(i - 1))
-        || (v + 1 < h && differs(i + w))
-        || (v > 0 && differs(i - w))
-}
-
-/// The 8-bit value of linear intensity `lin` (in [0, 1]) after gamma 2.2 and `noise` (in 8-bit
-/// steps): exactly `(lin.powf(1.0 / 2.2) * 255.0 + noise).round().clamp(0.0, 255.0) as u8`.
-fn encode(lin: f64, noise: f64) -> u8 {
-    // f32's powf costs a fraction of f64's pow and is within 1.5e-7 of it on [0, 1] (under an
-    // ulp of f32, the rounding of `lin` and of the exponent to f32), 4e-5 once scaled to 255.
-    // Rounding depends only on which two half-integers a value lies between, so where the cheap
-    // value is more than 1e-3 (25 times that) from a half-integer the byte is the exact one;
-    // elsewhere, about one value in 500, the exact expression decides.
-    let cheap = f64::from((lin as f32).powf((1.0 / 2.2) as f32)) * 255.0 + noise;
-    let r = cheap.round();
-    let val = if (cheap - r).abs() < 0.499 {
-        r
-    } else {
-        (lin.powf(1.0 / 2.2) * 255.0 + noise).round()
+/// Which pixels sit on an edge: a 4-neighbour shows another surface or a clearly different
+/// radiance. The test of a pair of neighbours is symmetric (bit for bit: a − b = −(b − a) and
+/// a + b = b + a), so each pair is tested once and marks both.
+fn edges(raw: &[Raw], w: usize, h: usize) -> Vec<bool> {
+    let lum: Vec<f32> = raw.iter().map(|q| q.rgb[0] + q.rgb[1] + q.rgb[2]).collect();
+    let differs = |i: usize, j: usize| {
+        raw[j].id != raw[i].id || (lum[j] - lum[i]).abs() > 0.03 * (lum[j] + lum[i]).max(0.05)
     };
-    val.clamp(0.0, 255.0) as u8
+    let mut edge = vec![false; w * h];
+    for v in 0..h {
+        for u in 0..w {
+            let i = v * w + u;
+            if u + 1 < w && differs(i, i + 1) {
+                edge[i] = true;
+                edge[i + 1] = true;
+            }
+            if v + 1 < h && differs(i, i + w) {
+                edge[i] = true;
+                edge[i + w] = true;
+            }
+        }
+    }
+    edge
 }
 
 /// Renders `scene` as `camera` sees it, with the camera's noise drawn from `rng`.
@@ -156,8 +147,7 @@ pub fn render<R: Rng + ?Sized>(camera: &Camera, scene: &Scene, rng: &mut R) -> F
     // The light's fall-off is referenced to its height above the fixture's top plane (z = 0 of
     // W), which a cell knows without knowing where the hole is.
     let d_ref = scene.light.position_m[2].max(1e-3);
-    let eye = camera.position().coords;
-    let scene = &PreparedScene::new(scene, eye, camera.rotation(), partner);
+    let scene = &PreparedScene::new(scene, camera, partner);
     let mut raw = vec![Raw::default(); w * h];
     raw.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
         for (u, px) in row.iter_mut().enumerate() {
@@ -165,13 +155,13 @@ pub fn render<R: Rng + ?Sized>(camera: &Camera, scene: &Scene, rng: &mut R) -> F
         }
     });
     // Edge pixels (other surface or contrast beside them) average 3×3 rays instead of one.
-    let lum: Vec<f32> = raw.iter().map(|q| q.rgb[0] + q.rgb[1] + q.rgb[2]).collect();
+    let edge = edges(&raw, w, h);
     let smooth: Vec<[f32; 3]> = (0..h)
         .into_par_iter()
         .flat_map_iter(|v| {
-            let (raw, lum) = (&raw, &lum);
+            let (raw, edge) = (&raw, &edge);
             (0..w).map(move |u| {
-                if !is_edge(raw, lum, w, h, u, v) {
+                if !edge[v * w + u] {
                     return raw[v * w + u].rgb;
                 }
                 let mut acc = [0.0f64; 3];
@@ -199,11 +189,12 @@ pub fn render<R: Rng + ?Sized>(camera: &Camera, scene: &Scene, rng: &mut R) -> F
         / (w * h) as f64;
     let exposure = (0.3 / mean.max(1e-6)).clamp(0.2, 20.0);
     let mut color = RgbImage::new(k.width, k.height);
+    let gamma = Gamma::new();
     for (px, out) in raw.iter().zip(color.data.chunks_exact_mut(3)) {
         for (c, o) in out.iter_mut().enumerate() {
             let lin = (f64::from(px.rgb[c]) * exposure).clamp(0.0, 1.0);
             let n: f64 = StandardNormal.sample(rng);
-            *o = encode(lin, n * noise.color_noise);
+            *o = encode(&gamma, lin, n * noise.color_noise);
         }
     }
 
@@ -215,16 +206,12 @@ pub fn render<R: Rng + ?Sized>(camera: &Camera, scene: &Scene, rng: &mut R) -> F
         for u in 0..w {
             let i = v * w + u;
             let z = clean[i];
+            let far = |j: usize| clean[j] <= 0.0 || (clean[j] - z).abs() > jump;
             let edge = z > 0.0
-                && [(1isize, 0isize), (-1, 0), (0, 1), (0, -1)]
-                    .iter()
-                    .any(|&(du, dv)| {
-                        let (x, y) = (u as isize + du, v as isize + dv);
-                        x >= 0 && y >= 0 && (x as usize) < w && (y as usize) < h && {
-                            let zn = clean[y as usize * w + x as usize];
-                            zn <= 0.0 || (zn - z).abs() > jump
-                        }
-                    });
+                && ((u + 1 < w && far(i + 1))
+                    || (u > 0 && far(i - 1))
+                    || (v + 1 < h && far(i + w))
+                    || (v > 0 && far(i - w)));
             let gray = {
                 let c = &color.data[i * 3..i * 3 + 3];
                 0.299 * f64::from(c[0]) + 0.587 * f64::from(c[1]) + 0.114 * f64::from(c[2])
@@ -253,50 +240,5 @@ pub fn render<R: Rng + ?Sized>(camera: &Camera, scene: &Scene, rng: &mut R) -> F
         color,
         depth_m: depth,
         camera: camera.params,
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use rand::SeedableRng;
-    use rand_chacha::ChaCha8Rng;
-
-    fn exact(lin: f64, noise: f64) -> u8 {
-        (lin.powf(1.0 / 2.2) * 255.0 + noise)
-            .round()
-            .clamp(0.0, 255.0) as u8
-    }
-
-    #[test]
-    fn encode_gives_the_bytes_of_the_exact_gamma() {
-        let mut rng = ChaCha8Rng::seed_from_u64(11);
-        let special = [
-            0.0,
-            1.0,
-            1e-300,
-            1e-40,
-            1e-12,
-            0.5,
-            f64::from(f32::MIN_POSITIVE),
-        ];
-        for i in 0..2_000_000u32 {
-            let lin = match i % 4 {
-                0 => special[rng.random_range(0..special.len())],
-                1 => rng.random_range(0.0..1e-3),
-                _ => rng.random_range(0.0..=1.0),
-            };
-            let noise = match i % 3 {
-                // Right at a rounding boundary, or a hair either side of it.
-                0 => {
-                    let k = f64::from(rng.random_range(-2..258i32)) + 0.5;
-                    let hair =
-                        [0.0, 1e-12, -1e-12, 1e-6, -1e-6, 4e-4, -4e-4][rng.random_range(0..7)];
-                    k - lin.powf(1.0 / 2.2) * 255.0 + hair
-                }
-                _ => rng.random_range(-6.0..6.0),
-            };
-            assert_eq!(encode(lin, noise), exact(lin, noise), "{lin} {noise}");
-        }
     }
 }

@@ -112,18 +112,27 @@ impl Fan {
         if c.z > 0.0 {
             // A reciprocal instead of two divisions: its rounding is far inside the slack.
             let inv = 1.0 / c.z;
-            let fx = (c.x * inv - self.lo[0]) * self.per_unit[0];
-            let fy = (c.y * inv - self.lo[1]) * self.per_unit[1];
-            let n = CELLS as f64;
-            if fx >= 0.0 && fx < n && fy >= 0.0 && fy < n {
-                let i = fy as u32 as usize * CELLS + fx as u32 as usize;
-                return &self.items[self.start[i] as usize..self.start[i + 1] as usize];
-            }
-            if !fx.is_nan() && !fy.is_nan() {
-                return &self.outside;
-            }
+            self.at(c.x * inv, c.y * inv)
+        } else {
+            &self.all
         }
-        &self.all
+    }
+
+    /// The primitives that a ray from the centre along (qx, qy, 1) of the fan's frame can meet
+    /// (to within a relative 1e-12 of that direction).
+    #[inline]
+    pub(super) fn at(&self, qx: f64, qy: f64) -> &[u32] {
+        let fx = (qx - self.lo[0]) * self.per_unit[0];
+        let fy = (qy - self.lo[1]) * self.per_unit[1];
+        let n = CELLS as f64;
+        if fx >= 0.0 && fx < n && fy >= 0.0 && fy < n {
+            let i = fy as u32 as usize * CELLS + fx as u32 as usize;
+            &self.items[self.start[i] as usize..self.start[i + 1] as usize]
+        } else if fx.is_nan() || fy.is_nan() {
+            &self.all
+        } else {
+            &self.outside
+        }
     }
 }
 

@@ -1,9 +1,10 @@
 //! A scene made ready for the many rays of one frame: the cosines and sines of the yaws and of
 //! the table's grain computed once, and for the camera's eye, the light and the stereo partner a
 //! [`Fan`] of the primitives each direction can meet, so that a ray runs the exact tests of a few
-//! primitives instead of all of them. The answers are exactly those of the scene's own
-//! [`RayCast`](super::RayCast) cast and its shadow test: the same primitives that can hit are
-//! tried in the same order with the same arithmetic.
+//! primitives instead of all of them, each first against its grown bounding box. The answers are
+//! exactly those of the scene's own [`RayCast`](super::RayCast) cast and its shadow test: what is
+//! skipped cannot be hit, the rest is tried in the same order with the same arithmetic, and the
+//! table's colour is worked out only where the table stays the nearest hit.
 
 use nalgebra::{Matrix3, Vector3};
 
@@ -11,6 +12,7 @@ use super::bounds::{Aabb, inverse};
 use super::fan::Fan;
 use super::local::Turn;
 use super::{Hit, Nearest, Ray};
+use crate::camera::Camera;
 use crate::camera::scene::Scene;
 
 /// A scene with its per-frame constants, for rays from one eye and shadow rays to two points.
@@ -20,6 +22,7 @@ use crate::camera::scene::Scene;
 #[derive(Debug, Clone)]
 pub(crate) struct PreparedScene<'a> {
     scene: &'a Scene,
+    camera: &'a Camera,
     fixture_yaw: Turn,
     box_yaws: Vec<Turn>,
     grain: Turn,
@@ -37,15 +40,10 @@ enum Part {
 }
 
 impl<'a> PreparedScene<'a> {
-    /// `scene` prepared for primary rays from `eye` (W, m) of a camera whose frame turns by
-    /// `cam_to_w` (W ← C, its z the optical axis), and for shadow rays toward the scene's light
-    /// and toward `partner` (W, m), the stereo partner's centre.
-    pub(crate) fn new(
-        scene: &'a Scene,
-        eye: Vector3<f64>,
-        cam_to_w: &Matrix3<f64>,
-        partner: Vector3<f64>,
-    ) -> Self {
+    /// `scene` prepared for the primary rays of `camera`, and for shadow rays toward the scene's
+    /// light and toward `partner` (W, m), the stereo partner's centre.
+    pub(crate) fn new(scene: &'a Scene, camera: &'a Camera, partner: Vector3<f64>) -> Self {
+        let eye = camera.position().coords;
         let fixture_yaw = Turn::of(scene.fixture.yaw_rad);
         let box_yaws: Vec<Turn> = scene.boxes.iter().map(|b| Turn::of(b.yaw_rad)).collect();
         let bounds: Vec<Aabb> = std::iter::once(Aabb::of_fixture(&scene.fixture, fixture_yaw))
@@ -58,11 +56,12 @@ impl<'a> PreparedScene<'a> {
                     .map(|(b, &y)| Aabb::of_block(b, y)),
             )
             .collect();
-        let w_to_cam = cam_to_w.transpose();
+        let w_to_cam = camera.rotation().transpose();
         // Looking down from the light: what its shadow rays can meet lies below it.
         let down = Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, -1.0));
         Self {
             scene,
+            camera,
             fixture_yaw,
             box_yaws,
             grain: Turn::of(scene.table.grain[1]),
@@ -87,10 +86,23 @@ impl<'a> PreparedScene<'a> {
         }
     }
 
-    /// The scene's cast (`RayCast::cast_ray` of [`Scene`]) of a ray from the eye: the same hit,
-    /// distance, normal and surface id. `ray.o` must be the eye given to [`Self::new`].
-    pub(crate) fn cast_from_eye(&self, ray: &Ray, t_max: f64) -> Option<Hit> {
-        debug_assert_eq!(ray.o, self.eye.centre);
+    /// The camera's ray through image point (u, v) (pixels), and the scene's cast of it
+    /// (`RayCast::cast_ray` of [`Scene`]): the same hit, distance, normal and surface id.
+    pub(crate) fn cast_pixel(&self, u: f64, v: f64, t_max: f64) -> (Ray, Option<Hit>) {
+        let ray = Ray {
+            o: self.eye.centre,
+            d: self.camera.ray_w(u, v),
+        };
+        // The ray's direction in the camera's frame is (qx, qy, 1) up to its length and a
+        // rounding: no need to turn it back.
+        let k = self.camera.intrinsics();
+        let list = self.eye.at((u - k.cx) / k.fx, (v - k.cy) / k.fy);
+        let hit = self.cast_listed(&ray, t_max, list);
+        (ray, hit)
+    }
+
+    /// The scene's cast of `ray` (from anywhere) trying the primitives of `list` (in order) only.
+    fn cast_listed(&self, ray: &Ray, t_max: f64, list: &[u32]) -> Option<Hit> {
         let s = self.scene;
         // The table comes first in the scene's order; its colour (two sines) is only worked out
         // if nothing after it is as near.
@@ -101,7 +113,7 @@ impl<'a> PreparedScene<'a> {
             hit: None,
         };
         let inv = inverse(&ray.d);
-        for &i in self.eye.along(&ray.d) {
+        for &i in list {
             if !self.bounds[i as usize].meets(&ray.o, &inv, nearest.limit) {
                 continue;
             }
@@ -173,6 +185,7 @@ mod tests {
     use crate::camera::CameraParams;
     use crate::camera::raycast::RayCast;
     use crate::camera::scene::SceneParams;
+    use nalgebra::Point3;
     use rand::{RngExt, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
@@ -214,34 +227,34 @@ mod tests {
             for _ in 0..12 {
                 let scene = Scene::random(&params, &mut rng).unwrap();
                 let light = Vector3::from(scene.light.position_m);
-                let prepared = PreparedScene::new(&scene, eye, camera.rotation(), partner);
+                let prepared = PreparedScene::new(&scene, &camera, partner);
                 let bounds: Vec<Aabb> =
                     std::iter::once(Aabb::of_fixture(&scene.fixture, prepared.fixture_yaw))
                         .chain(scene.cylinders.iter().map(Aabb::of_cylinder))
                         .collect();
                 for _ in 0..1500 {
-                    // Through the image (a little beyond it too), at the bounding boxes of the
-                    // fixture and the cylinders (edges, rims), or in any direction at all.
-                    let d = match rng.random_range(0..10u8) {
-                        0..5 => camera.ray_w(
+                    // Through the image (a little beyond it too), or through the image of a
+                    // point of the fixture's or a cylinder's bounding box (edges, rims).
+                    let (u, v) = if rng.random_bool(0.5) {
+                        (
                             rng.random_range(-20.0..f64::from(k.width) + 20.0),
                             rng.random_range(-20.0..f64::from(k.height) + 20.0),
-                        ),
-                        5..9 => {
-                            let b = &bounds[rng.random_range(0..bounds.len())];
-                            let p = Vector3::from_fn(|i, _| {
-                                let (lo, hi) = (b.lo[i], b.hi[i]);
-                                *[lo, hi, rng.random_range(lo..hi)]
-                                    .get(rng.random_range(0..3usize))
-                                    .unwrap()
-                            });
-                            (p - eye).normalize()
-                        }
-                        _ => unit(&mut rng),
+                        )
+                    } else {
+                        let b = &bounds[rng.random_range(0..bounds.len())];
+                        let p = Vector3::from_fn(|i, _| {
+                            let (lo, hi) = (b.lo[i], b.hi[i]);
+                            *[lo, hi, rng.random_range(lo..hi)]
+                                .get(rng.random_range(0..3usize))
+                                .unwrap()
+                        });
+                        let (u, v, _) = camera.project(&Point3::from(p)).unwrap();
+                        (u, v)
                     };
-                    let ray = Ray { o: eye, d };
+                    let (ray, fast) = prepared.cast_pixel(u, v, 100.0);
+                    assert_eq!(ray.d, camera.ray_w(u, v));
                     let slow = scene.cast_ray(&ray, 100.0);
-                    assert!(same(&prepared.cast_from_eye(&ray, 100.0), &slow), "{d}");
+                    assert!(same(&fast, &slow), "{u} {v}");
                     let mut from = vec![(
                         Vector3::new(
                             rng.random_range(-0.3..0.3),

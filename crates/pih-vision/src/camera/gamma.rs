@@ -1,0 +1,122 @@
+//! The colour camera's 8-bit encoding of linear intensity (gamma 2.2, noise, rounding), exact
+//! and cheap: a table approximation of the power decides every byte it can decide for certain,
+//! and the exact expression the rest.
+
+/// `x^(1/2.2)` for x in [2^-60, 1] to within 3e-9, from tables: 2^(−e/2.2) for the binary
+/// exponent −e, and m^(1/2.2) for the mantissa m in [1, 2] at 4096 steps, interpolated linearly
+/// (whose error is at most h²/8 · max |f''| < 2e-9 with h = 2^-12).
+pub(super) struct Gamma {
+    by_exponent: Vec<f64>,
+    by_mantissa: Vec<f64>,
+}
+
+/// Leading mantissa bits that index [`Gamma`]'s table (the others interpolate).
+const GAMMA_BITS: u32 = 12;
+
+impl Gamma {
+    /// The tables (a few thousand powers).
+    pub(super) fn new() -> Self {
+        let a = 1.0 / 2.2;
+        let steps = f64::from(1u32 << GAMMA_BITS);
+        Self {
+            by_exponent: (0..=60).map(|e| 2f64.powf(-f64::from(e) * a)).collect(),
+            by_mantissa: (0..=1u32 << GAMMA_BITS)
+                .map(|i| (1.0 + f64::from(i) / steps).powf(a))
+                .collect(),
+        }
+    }
+
+    /// The approximation, or `None` outside [2^-60, 1] (NaN, negative, tiny or above 1).
+    #[inline]
+    fn approx(&self, x: f64) -> Option<f64> {
+        let bits = x.to_bits();
+        // The sign bit sits above the exponent, so a negative x fails the subtraction.
+        let e = 1023u64.checked_sub(bits >> 52)?;
+        if e > 60 || (e == 0 && x != 1.0) {
+            return None;
+        }
+        let frac = bits & ((1u64 << 52) - 1);
+        let i = (frac >> (52 - GAMMA_BITS)) as usize;
+        let rest =
+            (frac & ((1u64 << (52 - GAMMA_BITS)) - 1)) as f64 / (1u64 << (52 - GAMMA_BITS)) as f64;
+        let lo = self.by_mantissa[i];
+        let hi = self.by_mantissa[(i + 1).min(1 << GAMMA_BITS)];
+        Some(self.by_exponent[e as usize] * (lo + (hi - lo) * rest))
+    }
+}
+
+/// The 8-bit value of linear intensity `lin` (in [0, 1]) after gamma 2.2 and `noise` (in 8-bit
+/// steps): exactly `(lin.powf(1.0 / 2.2) * 255.0 + noise).round().clamp(0.0, 255.0) as u8`.
+pub(super) fn encode(gamma: &Gamma, lin: f64, noise: f64) -> u8 {
+    // The table is within 3e-9 of `powf` (itself within an ulp of the true power), 1e-6 once
+    // scaled to 255. Rounding depends only on which two half-integers a value lies between, so
+    // where the cheap value is more than 1e-3 from a half-integer its byte is the exact one;
+    // elsewhere (about one value in 500) and outside the table the exact expression decides.
+    if let Some(p) = gamma.approx(lin) {
+        let cheap = p * 255.0 + noise;
+        let r = cheap.round();
+        if (cheap - r).abs() < 0.499 {
+            return r.clamp(0.0, 255.0) as u8;
+        }
+    }
+    (lin.powf(1.0 / 2.2) * 255.0 + noise)
+        .round()
+        .clamp(0.0, 255.0) as u8
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn exact(lin: f64, noise: f64) -> u8 {
+        (lin.powf(1.0 / 2.2) * 255.0 + noise)
+            .round()
+            .clamp(0.0, 255.0) as u8
+    }
+
+    #[test]
+    fn encode_gives_the_bytes_of_the_exact_gamma() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let gamma = Gamma::new();
+        // The table itself is as close as promised.
+        for _ in 0..100_000 {
+            let x: f64 = rng.random_range(1e-18..=1.0);
+            let p = gamma.approx(x).unwrap();
+            assert!((p - x.powf(1.0 / 2.2)).abs() < 3e-9, "{x}");
+        }
+        let special = [
+            0.0,
+            1.0,
+            1e-300,
+            1e-40,
+            1e-12,
+            0.5,
+            f64::from(f32::MIN_POSITIVE),
+        ];
+        for i in 0..2_000_000u32 {
+            let lin = match i % 4 {
+                0 => special[rng.random_range(0..special.len())],
+                1 => rng.random_range(0.0..1e-3),
+                _ => rng.random_range(0.0..=1.0),
+            };
+            let noise = match i % 3 {
+                // Right at a rounding boundary, or a hair either side of it.
+                0 => {
+                    let k = f64::from(rng.random_range(-2..258i32)) + 0.5;
+                    let hair = [
+                        0.0, 1e-12, -1e-12, 1e-6, -1e-6, 9e-4, -9e-4, 1.1e-3, -1.1e-3,
+                    ][rng.random_range(0..9)];
+                    k - lin.powf(1.0 / 2.2) * 255.0 + hair
+                }
+                _ => rng.random_range(-6.0..6.0),
+            };
+            assert_eq!(
+                encode(&gamma, lin, noise),
+                exact(lin, noise),
+                "{lin} {noise}"
+            );
+        }
+    }
+}
