@@ -16,8 +16,9 @@ use rand::{Rng, RngExt};
 use rand_distr::{Distribution, StandardNormal};
 use rayon::prelude::*;
 
+use super::gamma::{Gamma, encode};
 use super::optics::Camera;
-use super::raycast::{Hit, Ray, RayCast};
+use super::raycast::{Hit, PreparedScene};
 use super::scene::Scene;
 use crate::image::{Frame, RgbImage};
 
@@ -34,15 +35,21 @@ struct Raw {
 /// Subsample offsets of an edge pixel (3×3, box filter).
 const SUBSAMPLES: [f64; 3] = [-1.0 / 3.0, 0.0, 1.0 / 3.0];
 
-fn shade(scene: &Scene, hit: &Hit, p: &Vector3<f64>, eye: &Vector3<f64>, d_ref: f64) -> [f64; 3] {
-    let light = &scene.light;
+fn shade(
+    scene: &PreparedScene,
+    hit: &Hit,
+    p: &Vector3<f64>,
+    eye: &Vector3<f64>,
+    d_ref: f64,
+) -> [f64; 3] {
+    let light = &scene.scene().light;
     let lp = Vector3::from(light.position_m);
     let lv = lp - p;
     let dist = lv.norm();
     let l = lv / dist;
     let cos = hit.n.dot(&l);
     let falloff = (d_ref / dist).powi(2);
-    let (direct, spec) = if cos > 0.0 && !scene.occluded(p, &hit.n, &lp) {
+    let (direct, spec) = if cos > 0.0 && !scene.occluded_to_light(p, &hit.n) {
         let v = (eye - p).normalize();
         let h = (l + v).normalize();
         let s = hit.specular * hit.n.dot(&h).max(0.0).powf(hit.shininess);
@@ -57,17 +64,14 @@ fn shade(scene: &Scene, hit: &Hit, p: &Vector3<f64>, eye: &Vector3<f64>, d_ref: 
 /// Radiance along the ray through image point (u, v), and the hit.
 fn radiance(
     camera: &Camera,
-    scene: &Scene,
+    scene: &PreparedScene,
     u: f64,
     v: f64,
     d_ref: f64,
 ) -> ([f64; 3], Option<(Hit, Vector3<f64>)>) {
     let eye = camera.position().coords;
-    let ray = Ray {
-        o: eye,
-        d: camera.ray_w(u, v),
-    };
-    match scene.cast_ray(&ray, 100.0) {
+    let (ray, hit) = scene.cast_pixel(u, v, 100.0);
+    match hit {
         Some(hit) => {
             let p = ray.o + ray.d * hit.t;
             (shade(scene, &hit, &p, &eye, d_ref), Some((hit, p)))
@@ -78,7 +82,7 @@ fn radiance(
 
 fn trace_pixel(
     camera: &Camera,
-    scene: &Scene,
+    scene: &PreparedScene,
     u: f64,
     v: f64,
     partner: &Vector3<f64>,
@@ -87,7 +91,7 @@ fn trace_pixel(
     let (rgb, hit) = radiance(camera, scene, u, v, d_ref);
     let (depth, id, cavity) = match hit {
         Some((hit, p)) => {
-            let seen = hit.n.dot(&(partner - p)) > 0.0 && !scene.occluded(&p, &hit.n, partner);
+            let seen = hit.n.dot(&(partner - p)) > 0.0 && !scene.occluded_to_partner(&p, &hit.n);
             let z = if seen {
                 camera.to_camera(&nalgebra::Point3::from(p)).z as f32
             } else {
@@ -105,22 +109,29 @@ fn trace_pixel(
     }
 }
 
-/// Whether pixel `i` sits on an edge: a 4-neighbour shows another surface or a clearly
-/// different radiance.
-fn is_edge(raw: &[Raw], w: usize, h: usize, u: usize, v: usize) -> bool {
-    let p = &raw[v * w + u];
-    let lum = |q: &Raw| q.rgb[0] + q.rgb[1] + q.rgb[2];
-    let lp = lum(p);
-    [(1isize, 0isize), (-1, 0), (0, 1), (0, -1)]
-        .iter()
-        .any(|&(du, dv)| {
-            let (x, y) = (u as isize + du, v as isize + dv);
-            if x < 0 || y < 0 || x as usize >= w || y as usize >= h {
-                return false;
+/// Which pixels sit on an edge: a 4-neighbour shows another surface or a clearly different
+/// radiance. The test of a pair of neighbours is symmetric (bit for bit: a − b = −(b − a) and
+/// a + b = b + a), so each pair is tested once and marks both.
+fn edges(raw: &[Raw], w: usize, h: usize) -> Vec<bool> {
+    let lum: Vec<f32> = raw.iter().map(|q| q.rgb[0] + q.rgb[1] + q.rgb[2]).collect();
+    let differs = |i: usize, j: usize| {
+        raw[j].id != raw[i].id || (lum[j] - lum[i]).abs() > 0.03 * (lum[j] + lum[i]).max(0.05)
+    };
+    let mut edge = vec![false; w * h];
+    for v in 0..h {
+        for u in 0..w {
+            let i = v * w + u;
+            if u + 1 < w && differs(i, i + 1) {
+                edge[i] = true;
+                edge[i + 1] = true;
             }
-            let q = &raw[y as usize * w + x as usize];
-            q.id != p.id || (lum(q) - lp).abs() > 0.03 * (lum(q) + lp).max(0.05)
-        })
+            if v + 1 < h && differs(i, i + w) {
+                edge[i] = true;
+                edge[i + w] = true;
+            }
+        }
+    }
+    edge
 }
 
 /// Renders `scene` as `camera` sees it, with the camera's noise drawn from `rng`.
@@ -136,6 +147,7 @@ pub fn render<R: Rng + ?Sized>(camera: &Camera, scene: &Scene, rng: &mut R) -> F
     // The light's fall-off is referenced to its height above the fixture's top plane (z = 0 of
     // W), which a cell knows without knowing where the hole is.
     let d_ref = scene.light.position_m[2].max(1e-3);
+    let scene = &PreparedScene::new(scene, camera, partner);
     let mut raw = vec![Raw::default(); w * h];
     raw.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
         for (u, px) in row.iter_mut().enumerate() {
@@ -143,12 +155,13 @@ pub fn render<R: Rng + ?Sized>(camera: &Camera, scene: &Scene, rng: &mut R) -> F
         }
     });
     // Edge pixels (other surface or contrast beside them) average 3×3 rays instead of one.
+    let edge = edges(&raw, w, h);
     let smooth: Vec<[f32; 3]> = (0..h)
         .into_par_iter()
         .flat_map_iter(|v| {
-            let raw = &raw;
+            let (raw, edge) = (&raw, &edge);
             (0..w).map(move |u| {
-                if !is_edge(raw, w, h, u, v) {
+                if !edge[v * w + u] {
                     return raw[v * w + u].rgb;
                 }
                 let mut acc = [0.0f64; 3];
@@ -176,12 +189,12 @@ pub fn render<R: Rng + ?Sized>(camera: &Camera, scene: &Scene, rng: &mut R) -> F
         / (w * h) as f64;
     let exposure = (0.3 / mean.max(1e-6)).clamp(0.2, 20.0);
     let mut color = RgbImage::new(k.width, k.height);
+    let gamma = Gamma::new();
     for (px, out) in raw.iter().zip(color.data.chunks_exact_mut(3)) {
         for (c, o) in out.iter_mut().enumerate() {
             let lin = (f64::from(px.rgb[c]) * exposure).clamp(0.0, 1.0);
             let n: f64 = StandardNormal.sample(rng);
-            let val = lin.powf(1.0 / 2.2) * 255.0 + n * noise.color_noise;
-            *o = val.round().clamp(0.0, 255.0) as u8;
+            *o = encode(&gamma, lin, n * noise.color_noise);
         }
     }
 
@@ -193,16 +206,12 @@ pub fn render<R: Rng + ?Sized>(camera: &Camera, scene: &Scene, rng: &mut R) -> F
         for u in 0..w {
             let i = v * w + u;
             let z = clean[i];
+            let far = |j: usize| clean[j] <= 0.0 || (clean[j] - z).abs() > jump;
             let edge = z > 0.0
-                && [(1isize, 0isize), (-1, 0), (0, 1), (0, -1)]
-                    .iter()
-                    .any(|&(du, dv)| {
-                        let (x, y) = (u as isize + du, v as isize + dv);
-                        x >= 0 && y >= 0 && (x as usize) < w && (y as usize) < h && {
-                            let zn = clean[y as usize * w + x as usize];
-                            zn <= 0.0 || (zn - z).abs() > jump
-                        }
-                    });
+                && ((u + 1 < w && far(i + 1))
+                    || (u > 0 && far(i - 1))
+                    || (v + 1 < h && far(i + w))
+                    || (v > 0 && far(i - w)));
             let gray = {
                 let c = &color.data[i * 3..i * 3 + 3];
                 0.299 * f64::from(c[0]) + 0.587 * f64::from(c[1]) + 0.114 * f64::from(c[2])
