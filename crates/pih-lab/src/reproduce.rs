@@ -216,7 +216,12 @@ pub fn reproduce(
                     "vision: {} training images, segmenter, evaluation",
                     sizes.vision_train
                 ),
-                || vision_stage(&vdir, &segmenter, &sizes, seed, progress),
+                // A pool of its own: on the global one, the segmenter's training would queue the
+                // force lane's parallel analyses behind its batches.
+                || {
+                    crate::threads::thread_pool(params.threads)?
+                        .install(|| vision_stage(&vdir, &segmenter, &sizes, seed, progress))
+                },
             )
         });
         let forces = force_lane(params, &sizes, dir, &stages, progress);
