@@ -170,7 +170,7 @@ struct ForceLane {
     figures: Vec<(&'static str, FigureRef)>,
     outputs: BTreeMap<String, String>,
     /// The noisy and the uniform estimators' insertions, in the report's order.
-    insertion: Vec<(InsertionSummary, FigureRef, String)>,
+    insertion: Vec<InsertionRun>,
 }
 
 /// The estimators of the insertion experiments, in the report's order: the camera first.
@@ -252,20 +252,8 @@ pub fn reproduce(
         || {
             let choice = Insertion::choice(EstimatorKind::Vision, &segmenter);
             let camera = insert::PreparedEstimator::new(&choice, &params.config)?.remembering();
-            let mut runs = Vec::new();
-            for c in Accommodation::ALL {
-                for policy in [PolicyKind::Classifier, PolicyKind::Regression] {
-                    let run = Insertion {
-                        dir,
-                        segmenter: &segmenter,
-                        controller: c,
-                        policy,
-                        estimator: EstimatorKind::Vision,
-                    };
-                    runs.push(run.run(params, &sizes, Some(&camera), progress)?);
-                }
-            }
-            Ok(runs)
+            let estimator = (EstimatorKind::Vision, Some(&camera));
+            Insertion::every(params, &sizes, dir, &segmenter, estimator, progress)
         },
     )?;
     let mut insertion = Vec::new();
@@ -511,19 +499,11 @@ fn force_lane(
             // experiments always were; these estimators do not read it.
             let segmenter = dir.join("vision").join("segmenter.bin");
             let mut runs = Vec::new();
-            for estimator in &ESTIMATORS[1..] {
-                for c in Accommodation::ALL {
-                    for policy in [PolicyKind::Classifier, PolicyKind::Regression] {
-                        let run = Insertion {
-                            dir,
-                            segmenter: &segmenter,
-                            controller: c,
-                            policy,
-                            estimator: *estimator,
-                        };
-                        runs.push(run.run(params, sizes, None, progress)?);
-                    }
-                }
+            for kind in &ESTIMATORS[1..] {
+                let estimator = (*kind, None);
+                runs.extend(Insertion::every(
+                    params, sizes, dir, &segmenter, estimator, progress,
+                )?);
             }
             Ok(runs)
         },
@@ -549,7 +529,36 @@ struct Insertion<'a> {
     estimator: EstimatorKind,
 }
 
+/// An insertion experiment's summary, its figure and its folder's name.
+type InsertionRun = (InsertionSummary, FigureRef, String);
+
 impl Insertion<'_> {
+    /// The experiments of every controller and policy with the estimator of `kind`, built for
+    /// each experiment unless a `shared` one is given, in the report's order.
+    fn every(
+        params: &ReproduceParams,
+        sizes: &Sizes,
+        dir: &Path,
+        segmenter: &Path,
+        (kind, shared): (EstimatorKind, Option<&insert::PreparedEstimator>),
+        progress: &dyn Progress,
+    ) -> Result<Vec<InsertionRun>, LabError> {
+        let mut runs = Vec::new();
+        for controller in Accommodation::ALL {
+            for policy in [PolicyKind::Classifier, PolicyKind::Regression] {
+                let run = Insertion {
+                    dir,
+                    segmenter,
+                    controller,
+                    policy,
+                    estimator: kind,
+                };
+                runs.push(run.run(params, sizes, shared, progress)?);
+            }
+        }
+        Ok(runs)
+    }
+
     /// The reproduction's settings of an estimator of `kind`.
     fn choice(kind: EstimatorKind, segmenter: &Path) -> EstimatorChoice {
         EstimatorChoice {
@@ -567,7 +576,7 @@ impl Insertion<'_> {
         sizes: &Sizes,
         estimator: Option<&insert::PreparedEstimator>,
         progress: &dyn Progress,
-    ) -> Result<(InsertionSummary, FigureRef, String), LabError> {
+    ) -> Result<InsertionRun, LabError> {
         let c = self.controller.as_str();
         let pname = self.policy.as_str();
         let name = format!("{c}-{pname}-{}", self.estimator.as_str());
