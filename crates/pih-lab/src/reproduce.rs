@@ -27,7 +27,6 @@ use pih_control::{Accommodation, ControllerName};
 use pih_core::{Valid, Validate, files};
 use pih_insert::{MoveMode, PolicyKind};
 use pih_learn::features::FeatureSet;
-use pih_learn::scaling::Scaling;
 use pih_sim::TestBedConfig;
 use pih_vision::DistractorLevel;
 
@@ -434,14 +433,15 @@ fn force_lane(
                     FeatureSet::Full => dir.join("models").join(name),
                     FeatureSet::Reduced => dir.join("models").join(format!("{name}-reduced")),
                 };
+                // The paper's models (scikit-learn's defaults): an isotropic kernel on
+                // standardised features, so that Tables I and II are the paper's experiment.
                 let p = TrainParams {
                     features: set,
-                    scaling: Scaling::Standard,
-                    test_fraction: 0.3,
-                    folds: None,
+                    kernel: train::KernelChoice::Isotropic,
+                    scaling: Some(pih_learn::scaling::Scaling::Standard),
                     seed,
                     restarts: sizes.restarts,
-                    max_rows: train::DEFAULT_MAX_ROWS,
+                    ..TrainParams::default()
                 }
                 .check()?;
                 let trained = train::train(&data, &p)?;

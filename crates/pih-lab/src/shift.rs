@@ -20,7 +20,6 @@ use pih_core::params::ensure;
 use pih_core::{InvalidParameter, Valid, Validate, files};
 use pih_insert::PolicyKind;
 use pih_learn::features::FeatureSet;
-use pih_learn::scaling::Scaling;
 use pih_sim::TestBedConfig;
 use serde::Serialize;
 
@@ -196,13 +195,9 @@ pub fn shift(
     )?;
     let models = train_dir.join("models");
     let tp = TrainParams {
-        features: FeatureSet::Full,
-        scaling: Scaling::Standard,
-        test_fraction: 0.3,
-        folds: None,
         seed: params.seed,
         restarts: params.restarts,
-        max_rows: train::DEFAULT_MAX_ROWS,
+        ..TrainParams::default()
     }
     .check()?;
     let trained = train::train(&data, &tp)?;

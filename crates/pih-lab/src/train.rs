@@ -8,11 +8,13 @@ use std::time::Instant;
 
 use pih_core::params::ensure;
 use pih_core::{InvalidParameter, Valid, Validate, files};
+use pih_learn::Matrix;
 use pih_learn::features::FeatureSet;
-use pih_learn::kernel::Rbf;
+use pih_learn::kernel::{KernelKind, Rbf};
 use pih_learn::metrics;
 use pih_learn::scaling::Scaling;
 use pih_learn::search::SearchParams;
+use pih_learn::selection::{self, Candidate, SelectionParams, SelectionReport};
 use pih_learn::split::{Split, SplitParams};
 use pih_learn::{LearnError, MisalignmentModel, MisalignmentParams};
 use rand::{RngExt, SeedableRng};
@@ -23,20 +25,48 @@ use crate::error::LabError;
 use crate::formats::folder;
 use crate::formats::signatures::{self, RowCounts, TrainingData};
 
-/// Layout version of `metrics.json`.
-pub const SCHEMA_VERSION: u32 = 1;
+/// Layout version of `metrics.json` (2: `kernel`, `selection`, a null `scaling` when chosen).
+pub const SCHEMA_VERSION: u32 = 2;
 /// The model file inside a `pih train` folder; `pih insert --models DIR` reads it.
 pub const MODEL_FILE: &str = "model.json";
 /// The metrics file inside a `pih train` folder.
 pub const METRICS_FILE: &str = "metrics.json";
+
+/// Which kernel shape the models use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+#[serde(rename_all = "snake_case")]
+pub enum KernelChoice {
+    /// One length scale for every feature.
+    Isotropic,
+    /// One length scale per feature (ARD).
+    Ard,
+    /// Per model, the kernel shape and (unless `--scaling` fixes it) the scaling with the best
+    /// 5-fold cross-validated score on the training rows.
+    #[default]
+    Auto,
+}
+
+/// Default restarts of a fixed kernel's searches.
+pub const FIXED_RESTARTS: u64 = 2;
+
+/// Default restarts of `Auto`'s searches: none, since each ARD search starts from the
+/// isotropic optimum (at least as likely as it) and there are four candidates to fit.
+pub const AUTO_RESTARTS: u64 = 0;
+
+/// Folds of the cross-validation behind [`KernelChoice::Auto`].
+pub const SELECTION_FOLDS: usize = 5;
 
 /// How to train: which inputs, how to split, how hard to search.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrainParams {
     /// Wrench components the models see.
     pub features: FeatureSet,
-    /// Input scaling (fitted on the training rows only).
-    pub scaling: Scaling,
+    /// Kernel shape, or `Auto` to choose it per model.
+    pub kernel: KernelChoice,
+    /// Input scaling (fitted on the training rows only); `None`: standard for a fixed kernel,
+    /// chosen between standard and quantile by `Auto`.
+    pub scaling: Option<Scaling>,
     /// Fraction of the episodes held out for the test metrics (stratified by the signs of ex and
     /// ey), in (0, 1).
     pub test_fraction: f64,
@@ -45,7 +75,8 @@ pub struct TrainParams {
     pub folds: Option<u64>,
     /// Seed of the split and of the hyper-parameter restarts.
     pub seed: u64,
-    /// Random restarts of each hyper-parameter search, after the run from the default start.
+    /// Random restarts of each hyper-parameter search, after the run from the default start
+    /// (by default [`AUTO_RESTARTS`] for `Auto`, [`FIXED_RESTARTS`] for a fixed kernel).
     pub restarts: u64,
     /// Most rows a GP is fitted on (its cost grows as the cube of the rows, its memory as the
     /// square): a larger table is subsampled to this many, seeded, and the metrics say so.
@@ -56,11 +87,12 @@ impl Default for TrainParams {
     fn default() -> Self {
         Self {
             features: FeatureSet::Full,
-            scaling: Scaling::Standard,
+            kernel: KernelChoice::Auto,
+            scaling: None,
             test_fraction: 0.3,
             folds: None,
             seed: 1,
-            restarts: 2,
+            restarts: AUTO_RESTARTS,
             max_rows: DEFAULT_MAX_ROWS,
         }
     }
@@ -161,6 +193,8 @@ pub struct SplitReport {
 /// The fitted hyper-parameters of one model.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Hyper {
+    /// The input scaling this model was fitted with.
+    pub scaling: Scaling,
     /// The kernel (σ_f² and ℓ in scaled input units).
     pub kernel: Rbf,
     /// σ_n² of a regressor, in standardised target units; null for a classifier.
@@ -184,8 +218,15 @@ pub struct Metrics {
     pub features: FeatureSet,
     /// Column names, in model input order.
     pub feature_names: Vec<&'static str>,
-    /// Input scaling.
-    pub scaling: Scaling,
+    /// Kernel shape asked for.
+    pub kernel: KernelChoice,
+    /// Input scaling asked for; null when `auto` chose it per model (each model's is in
+    /// `hyper_parameters`).
+    pub scaling: Option<Scaling>,
+    /// `auto` only: every candidate's cross-validated scores per model, and the choice (for
+    /// k-fold, of the final fit on all rows).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub selection: Option<SelectionReport>,
     /// Rows used and left out.
     pub rows: RowCounts,
     /// The split.
@@ -208,6 +249,7 @@ pub struct Metrics {
 /// How `train` fits: the command's flags as the learning crate's parameters.
 pub fn model_params(
     features: FeatureSet,
+    kernel: KernelKind,
     scaling: Scaling,
     seed: u64,
     restarts: u64,
@@ -216,6 +258,8 @@ pub fn model_params(
         features,
         ..MisalignmentParams::default()
     };
+    p.classifier.kernel = kernel.initial(features.len());
+    p.regressor.kernel = kernel.initial(features.len());
     let search = SearchParams {
         n_restarts: restarts as usize,
         seed,
@@ -232,6 +276,80 @@ pub fn model_params(
     p
 }
 
+/// How the models are fitted: one configuration, or per model the best of several by
+/// cross-validation on the training rows.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Fitter {
+    /// One kernel shape and scaling for all four models.
+    Fixed(MisalignmentParams),
+    /// The candidates of `selection`, fitted with `base`'s other settings.
+    Selected {
+        /// Features, search and bounds of every candidate.
+        base: MisalignmentParams,
+        /// The candidates and the cross-validation.
+        selection: SelectionParams,
+    },
+}
+
+impl Fitter {
+    /// The fitter of `pih train`'s flags: `scaling` `None` means standard for a fixed kernel,
+    /// and both standard and quantile for `Auto`.
+    pub fn new(
+        features: FeatureSet,
+        kernel: KernelChoice,
+        scaling: Option<Scaling>,
+        seed: u64,
+        restarts: u64,
+    ) -> Fitter {
+        let fixed = |k| model_params(features, k, scaling.unwrap_or_default(), seed, restarts);
+        match kernel {
+            KernelChoice::Isotropic => Fitter::Fixed(fixed(KernelKind::Isotropic)),
+            KernelChoice::Ard => Fitter::Fixed(fixed(KernelKind::Ard)),
+            KernelChoice::Auto => {
+                let scalings = match scaling {
+                    Some(s) => vec![s],
+                    None => vec![Scaling::Standard, Scaling::Quantile],
+                };
+                let candidates = scalings
+                    .iter()
+                    .flat_map(|&scaling| {
+                        [KernelKind::Isotropic, KernelKind::Ard]
+                            .map(|kernel| Candidate { kernel, scaling })
+                    })
+                    .collect();
+                Fitter::Selected {
+                    base: fixed(KernelKind::Isotropic),
+                    selection: SelectionParams {
+                        candidates,
+                        folds: SELECTION_FOLDS,
+                        seed: seed ^ SELECTION_SALT,
+                        ..SelectionParams::default()
+                    },
+                }
+            }
+        }
+    }
+
+    /// Fits the models to signatures `x` and misalignments (m).
+    pub fn fit(
+        &self,
+        x: &Matrix,
+        ex_m: &[f64],
+        ey_m: &[f64],
+    ) -> Result<(MisalignmentModel, Option<SelectionReport>), LearnError> {
+        match self {
+            Fitter::Fixed(p) => Ok((p.check()?.fit(x, ex_m, ey_m)?, None)),
+            Fitter::Selected { base, selection } => {
+                let (m, r) = selection::fit_selected(base, selection, x, ex_m, ey_m)?;
+                Ok((m, Some(r)))
+            }
+        }
+    }
+}
+
+/// Keeps the selection's folds apart from the split's stream.
+const SELECTION_SALT: u64 = 0x5345_4c45_4354; // "SELECT"
+
 fn learn(path: &Path) -> impl Fn(LearnError) -> LabError + '_ {
     move |e| LabError::input(path, format!("cannot fit the models: {e}"))
 }
@@ -242,17 +360,28 @@ pub fn fit_and_score(
     p: &MisalignmentParams,
     split: &Split,
 ) -> Result<(MisalignmentModel, Scores), LabError> {
+    let (model, scores, _) = fit_and_score_with(data, &Fitter::Fixed(p.clone()), split)?;
+    Ok((model, scores))
+}
+
+/// Fits with `fitter` on `split.train`, scores on `split.test`.
+pub fn fit_and_score_with(
+    data: &TrainingData,
+    fitter: &Fitter,
+    split: &Split,
+) -> Result<(MisalignmentModel, Scores, Option<SelectionReport>), LabError> {
     let err = learn(&data.path);
     let pick = |v: &[f64], idx: &[usize]| idx.iter().map(|&i| v[i]).collect::<Vec<_>>();
     let x_train = data.features.select_rows(&split.train);
-    let model = p.check().map_err(&err)?.fit(
-        &x_train,
-        &pick(&data.ex_m, &split.train),
-        &pick(&data.ey_m, &split.train),
-    );
-    let model = model.map_err(&err)?;
+    let (model, selection) = fitter
+        .fit(
+            &x_train,
+            &pick(&data.ex_m, &split.train),
+            &pick(&data.ey_m, &split.train),
+        )
+        .map_err(&err)?;
     let scores = score(&model, data, &split.test)?;
-    Ok((model, scores))
+    Ok((model, scores, selection))
 }
 
 /// The scores of `model` on the rows `rows` of `data` (which may come from another cell than
@@ -301,6 +430,7 @@ pub struct Trained {
 pub fn train(data_dir: &Path, params: &Valid<TrainParams>) -> Result<Trained, LabError> {
     let TrainParams {
         features,
+        kernel,
         scaling,
         test_fraction,
         folds,
@@ -315,11 +445,11 @@ pub fn train(data_dir: &Path, params: &Valid<TrainParams>) -> Result<Trained, La
     } else {
         None
     };
-    let p = model_params(features, scaling, seed, restarts);
+    let fitter = Fitter::new(features, kernel, scaling, seed, restarts);
     let strata = strata(&data);
     let err = learn(&data.path);
     let started = Instant::now();
-    let (model, scores, scores_std, split) = match folds {
+    let (model, scores, scores_std, split, selection) = match folds {
         None => {
             let split = SplitParams {
                 test_fraction,
@@ -327,7 +457,7 @@ pub fn train(data_dir: &Path, params: &Valid<TrainParams>) -> Result<Trained, La
             }
             .split(&strata)
             .map_err(&err)?;
-            let (model, scores) = fit_and_score(&data, &p, &split)?;
+            let (model, scores, selection) = fit_and_score_with(&data, &fitter, &split)?;
             let report = SplitReport {
                 kind: "holdout",
                 test_fraction: Some(test_fraction),
@@ -337,7 +467,7 @@ pub fn train(data_dir: &Path, params: &Valid<TrainParams>) -> Result<Trained, La
                 n_train: split.train.len(),
                 n_test: split.test.len(),
             };
-            (model, scores, None, report)
+            (model, scores, None, report, selection)
         }
         Some(k) => {
             let splits = pih_learn::split::KFoldParams {
@@ -348,16 +478,14 @@ pub fn train(data_dir: &Path, params: &Valid<TrainParams>) -> Result<Trained, La
             .map_err(&err)?;
             let mut all = Vec::with_capacity(splits.len());
             for s in &splits {
-                all.push(fit_and_score(&data, &p, s)?.1.as_array());
+                all.push(fit_and_score_with(&data, &fitter, s)?.1.as_array());
             }
             let n = all.len() as f64;
             let mean: [f64; 6] = std::array::from_fn(|j| all.iter().map(|a| a[j]).sum::<f64>() / n);
             let std: [f64; 6] = std::array::from_fn(|j| {
                 (all.iter().map(|a| (a[j] - mean[j]).powi(2)).sum::<f64>() / n).sqrt()
             });
-            let model = p
-                .check()
-                .map_err(&err)?
+            let (model, selection) = fitter
                 .fit(&data.features, &data.ex_m, &data.ey_m)
                 .map_err(&err)?;
             let report = SplitReport {
@@ -374,6 +502,7 @@ pub fn train(data_dir: &Path, params: &Valid<TrainParams>) -> Result<Trained, La
                 Scores::from_array(mean),
                 Some(Scores::from_array(std)),
                 report,
+                selection,
             )
         }
     };
@@ -382,6 +511,7 @@ pub fn train(data_dir: &Path, params: &Valid<TrainParams>) -> Result<Trained, La
         if classifier {
             let m = model.classifier(axis);
             Hyper {
+                scaling: m.scaler().kind,
                 kernel: m.kernel().clone(),
                 noise_variance: None,
                 log_marginal_likelihood: m.log_marginal_likelihood(),
@@ -389,6 +519,7 @@ pub fn train(data_dir: &Path, params: &Valid<TrainParams>) -> Result<Trained, La
         } else {
             let m = model.regressor(axis);
             Hyper {
+                scaling: m.scaler().kind,
                 kernel: m.kernel().clone(),
                 noise_variance: Some(m.noise_variance()),
                 log_marginal_likelihood: m.log_marginal_likelihood(),
@@ -402,7 +533,9 @@ pub fn train(data_dir: &Path, params: &Valid<TrainParams>) -> Result<Trained, La
         controller,
         features,
         feature_names: features.columns().to_vec(),
+        kernel,
         scaling,
+        selection,
         rows: data.counts,
         split,
         subsample,

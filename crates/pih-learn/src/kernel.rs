@@ -25,6 +25,37 @@ pub enum LengthScale {
     PerFeature(Vec<f64>),
 }
 
+/// The shape of an [`Rbf`] kernel's length scales, as a fit is told to use it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+#[serde(rename_all = "snake_case")]
+pub enum KernelKind {
+    /// One length scale for every feature.
+    #[default]
+    Isotropic,
+    /// One length scale per feature (automatic relevance determination).
+    Ard,
+}
+
+impl KernelKind {
+    /// The kernel a search of this shape starts from on `n_features` (scaled) features:
+    /// σ_f² = 1 and every ℓ = 1, as scikit-learn's `1.0 * RBF(1.0)` and `1.0 * RBF(ones(d))`.
+    pub fn initial(self, n_features: usize) -> Rbf {
+        match self {
+            KernelKind::Isotropic => Rbf::isotropic(1.0, 1.0),
+            KernelKind::Ard => Rbf::per_feature(1.0, vec![1.0; n_features]),
+        }
+    }
+
+    /// The shape of `kernel`.
+    pub fn of(kernel: &Rbf) -> KernelKind {
+        match kernel.length_scale {
+            LengthScale::Isotropic(_) => KernelKind::Isotropic,
+            LengthScale::PerFeature(_) => KernelKind::Ard,
+        }
+    }
+}
+
 /// A closed interval `[low, high]` for a positive hyper-parameter (not its logarithm).
 /// `low == high` fixes the hyper-parameter at that value.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -38,8 +38,10 @@ mod linalg;
 pub mod matrix;
 pub mod metrics;
 pub mod misalignment;
+pub mod normal;
 pub mod scaling;
 pub mod search;
+pub mod selection;
 pub mod split;
 pub mod tree;
 

@@ -6,6 +6,17 @@
 //! - [`Scaling::Robust`]: (x - median) / IQR, the inter-quartile range with linear interpolation
 //!   between order statistics (numpy's default percentile), as `RobustScaler`. Rare contact spikes
 //!   move the mean and inflate the std; they barely move the median and quartiles.
+//! - [`Scaling::Quantile`]: each feature through its empirical CDF on the training rows, then
+//!   through Φ⁻¹, so that every feature is standard normal on the training rows whatever its
+//!   distribution, like scikit-learn's `QuantileTransformer(output_distribution="normal")`. The
+//!   CDF is kept as m ≤ [`MAX_QUANTILES`] reference values, the training quantiles at the
+//!   probabilities (i + ½)/m, and interpolated linearly between them; a value inside a run of
+//!   equal reference values gets the middle of the run's probabilities, and a value beyond the
+//!   training range gets the nearest end's. Unlike scikit-learn, whose reference probabilities
+//!   run from 0 to 1 and are clipped to 1e-7 before Φ⁻¹, the training extremes map to
+//!   ±Φ⁻¹(1 − 1/2m) (±3.0 for 757 rows) instead of ±5.2: a GP's kernel would otherwise see the
+//!   two most extreme rows of every feature as outliers far from all the others. The map is
+//!   monotone (non-decreasing) but not affine: kernel length scales are in its output units.
 //!
 //! A feature whose spread is (numerically) zero keeps scale 1, so that a constant column maps to
 //! zero instead of dividing by zero.
@@ -27,6 +38,8 @@ pub enum Scaling {
     Standard,
     /// Median and inter-quartile range.
     Robust,
+    /// Empirical CDF, then the standard normal quantile function.
+    Quantile,
 }
 
 /// A fitted per-feature affine map x ↦ (x - center) / scale.
@@ -36,9 +49,17 @@ pub struct Scaler {
     pub kind: Scaling,
     /// Subtracted from each feature (mean or median; 0 for `None`), in input units.
     pub center: Vec<f64>,
-    /// Each feature is divided by this after centring (std or IQR; 1 for `None`), in input units.
+    /// Each feature is divided by this after centring (std or IQR; 1 for `None` and
+    /// `Quantile`), in input units.
     pub scale: Vec<f64>,
+    /// `Quantile` only: per feature, the training values at probabilities (i + ½)/m for
+    /// i = 0 … m−1 (non-decreasing, input units); empty for the affine kinds.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub quantiles: Vec<Vec<f64>>,
 }
+
+/// Most reference values a quantile scaler keeps per feature (as scikit-learn's default).
+pub const MAX_QUANTILES: usize = 1000;
 
 /// Spreads below this are treated as zero (scikit-learn uses the same 10 ε threshold).
 const ZERO_SPREAD: f64 = 10.0 * f64::EPSILON;
@@ -56,8 +77,31 @@ impl Scaling {
         x.check_finite("scaler training inputs")?;
         let d = x.n_cols();
         let n = x.n_rows() as f64;
+        let mut quantiles = Vec::new();
         let (center, scale) = match self {
             Scaling::None => (vec![0.0; d], vec![1.0; d]),
+            Scaling::Quantile => {
+                let m = x.n_rows().min(MAX_QUANTILES);
+                let mut col = Vec::with_capacity(x.n_rows());
+                for j in 0..d {
+                    col.clear();
+                    col.extend(x.rows().map(|r| r[j]));
+                    col.sort_by(f64::total_cmp);
+                    // The order statistic at position p n − ½ (interpolated), so that with every
+                    // row kept (m = n) the reference values are the sorted column itself.
+                    let n = col.len();
+                    quantiles.push(
+                        (0..m)
+                            .map(|i| {
+                                // (i + ½) n / m exactly when m = n.
+                                let pos = (i as f64 + 0.5) * n as f64 / m as f64 - 0.5;
+                                interpolate(&col, pos.clamp(0.0, (n - 1) as f64))
+                            })
+                            .collect(),
+                    );
+                }
+                (vec![0.0; d], vec![1.0; d])
+            }
             Scaling::Standard => {
                 let mut mean = vec![0.0; d];
                 for r in x.rows() {
@@ -94,8 +138,46 @@ impl Scaling {
             kind: self,
             center,
             scale,
+            quantiles,
         })
     }
+}
+
+/// The probability of reference value `i` of `m`: (i + ½)/m.
+fn probability(i: usize, m: usize) -> f64 {
+    (i as f64 + 0.5) / m as f64
+}
+
+/// The empirical CDF of the reference values `q` at `v`, held at the ends, through Φ⁻¹.
+fn to_normal(q: &[f64], v: f64) -> f64 {
+    let m = q.len();
+    // First reference value >= v, and one past the last <= v.
+    let lo = q.partition_point(|&r| r < v);
+    let hi = q.partition_point(|&r| r <= v);
+    let p = if lo < hi {
+        // v equals the run q[lo..hi]: the middle of its probabilities.
+        0.5 * (probability(lo, m) + probability(hi - 1, m))
+    } else if lo == 0 {
+        probability(0, m)
+    } else if lo == m {
+        probability(m - 1, m)
+    } else {
+        // q[lo - 1] < v < q[lo].
+        let t = (v - q[lo - 1]) / (q[lo] - q[lo - 1]);
+        probability(lo - 1, m) + t * (probability(lo, m) - probability(lo - 1, m))
+    };
+    crate::normal::quantile(p)
+}
+
+/// The inverse of [`to_normal`] within the training range (and within runs of equal values).
+fn from_normal(q: &[f64], z: f64) -> f64 {
+    let m = q.len();
+    if m < 2 {
+        return q[0];
+    }
+    let pos = (crate::normal::cdf(z) * m as f64 - 0.5).clamp(0.0, (m - 1) as f64);
+    let i = (pos.floor() as usize).min(m - 2);
+    q[i] + (pos - i as f64) * (q[i + 1] - q[i])
 }
 
 fn nonzero(s: f64) -> f64 {
@@ -105,7 +187,11 @@ fn nonzero(s: f64) -> f64 {
 /// The q-quantile of sorted data, interpolating linearly between order statistics at position
 /// q (n - 1).
 pub(crate) fn quantile_sorted(v: &[f64], q: f64) -> f64 {
-    let pos = q * (v.len() - 1) as f64;
+    interpolate(v, q * (v.len() - 1) as f64)
+}
+
+/// `v` at the fractional index `pos` in [0, len − 1], linearly between neighbours.
+fn interpolate(v: &[f64], pos: f64) -> f64 {
     let lo = pos.floor() as usize;
     let hi = (lo + 1).min(v.len() - 1);
     let frac = pos - lo as f64;
@@ -123,6 +209,22 @@ impl Scaler {
     pub(crate) fn check_fitted(&self, what: &'static str) -> Result<(), LearnError> {
         crate::error::check_len(what, self.center.len(), self.scale.len())?;
         crate::error::check_finite_vec(what, &self.center)?;
+        let n_quantiles = if self.kind == Scaling::Quantile {
+            self.center.len()
+        } else {
+            0
+        };
+        crate::error::check_len(what, n_quantiles, self.quantiles.len())?;
+        for q in &self.quantiles {
+            crate::error::check_finite_vec(what, q)?;
+            if q.is_empty() || q.len() > MAX_QUANTILES || q.windows(2).any(|w| w[1] < w[0]) {
+                return Err(LearnError::param(
+                    "scaler.quantiles",
+                    format!("{} values", q.len()),
+                    "1 to 1000 non-decreasing reference values per feature",
+                ));
+            }
+        }
         match self.scale.iter().find(|s| !(s.is_finite() && **s > 0.0)) {
             Some(&s) => Err(LearnError::param("scaler.scale", s, "finite and > 0")),
             None => Ok(()),
@@ -131,11 +233,19 @@ impl Scaler {
 
     /// A row of scaled inputs back in input units.
     pub(crate) fn unscale(&self, row: &[f64]) -> Vec<f64> {
-        row.iter()
+        let affine = row
+            .iter()
             .zip(&self.center)
             .zip(&self.scale)
-            .map(|((v, c), s)| c + s * v)
-            .collect()
+            .map(|((v, c), s)| c + s * v);
+        if self.quantiles.is_empty() {
+            affine.collect()
+        } else {
+            affine
+                .zip(&self.quantiles)
+                .map(|(z, q)| from_normal(q, z))
+                .collect()
+        }
     }
 
     /// The scaled copy of `x`; fails on a wrong feature count or non-finite values.
@@ -144,6 +254,11 @@ impl Scaler {
         let mut out = x.clone();
         for i in 0..out.n_rows() {
             let r = out.row_mut(i);
+            if !self.quantiles.is_empty() {
+                for (v, q) in r.iter_mut().zip(&self.quantiles) {
+                    *v = to_normal(q, *v);
+                }
+            }
             for ((v, c), s) in r.iter_mut().zip(&self.center).zip(&self.scale) {
                 *v = (*v - c) / s;
             }
@@ -202,6 +317,89 @@ mod tests {
         let std = Scaling::Standard.fit(&x()).unwrap();
         assert!(std.center[0] > s.center[0]);
         assert_eq!(s.scale[1], 1.0);
+    }
+
+    /// 200 rows of a skewed feature (exponential-like, with a spike) and a tied one.
+    fn skewed() -> Matrix {
+        let rows: Vec<[f64; 2]> = (0..200)
+            .map(|i| {
+                let u = (i as f64 + 0.5) / 200.0;
+                let spike = if i == 7 { 40.0 } else { 0.0 };
+                [-(1.0 - u).ln() + spike, (i % 4) as f64]
+            })
+            .collect();
+        Matrix::from_rows(&rows).unwrap()
+    }
+
+    #[test]
+    fn quantile_is_monotone_and_standard_normal_on_the_training_rows() {
+        let x = skewed();
+        let s = Scaling::Quantile.fit(&x).unwrap();
+        let t = s.transform(&x).unwrap();
+        // Standard normal on its own rows: mean 0, std near 1 (a little under: the normal
+        // quantiles at (i + ½)/n stop short of the tails), whatever the input's skew.
+        let z = t.column(0);
+        let mean = z.iter().sum::<f64>() / 200.0;
+        let std = (z.iter().map(|v| v * v).sum::<f64>() / 200.0).sqrt();
+        assert!(
+            mean.abs() < 1e-12 && (std - 1.0).abs() < 0.03,
+            "{mean} {std}"
+        );
+        // The spike (about 45) lands at the top, Φ⁻¹(1 - 1/400), not 20 standard deviations out.
+        let top = crate::normal::quantile(399.0 / 400.0);
+        assert!(z.iter().all(|v| v.abs() <= top + 1e-12));
+        assert!(z.contains(&top));
+        // Monotone on a fine sweep across and beyond the training range.
+        let sweep: Vec<[f64; 2]> = (0..4000).map(|i| [-1.0 + i as f64 * 0.0125, 0.0]).collect();
+        let out = s.transform(&Matrix::from_rows(&sweep).unwrap()).unwrap();
+        let c = out.column(0);
+        assert!(c.windows(2).all(|w| w[1] >= w[0]), "not monotone");
+        assert!(
+            c.windows(2).filter(|w| w[1] > w[0]).count() > 1000,
+            "not increasing"
+        );
+        // Beyond the training range: held at the ends.
+        assert!((c[0] + top).abs() < 1e-12 && c[c.len() - 1] == top);
+        // Ties: every 0 of the tied column maps to one value, the middle of its run's
+        // probabilities: the run is reference values 0..50, p = (0.5 + 49.5) / 2 / 200 = 1/8.
+        let zeros: Vec<f64> = (0..200).step_by(4).map(|i| t.row(i)[1]).collect();
+        assert!(zeros.iter().all(|&v| v == zeros[0]));
+        assert!((zeros[0] - crate::normal::quantile(0.125)).abs() < 1e-12);
+        // unscale inverts transform away from the clipped ends.
+        for i in [3, 50, 100, 180] {
+            let back = s.unscale(t.row(i));
+            assert!((back[0] - x.row(i)[0]).abs() < 1e-9 * x.row(i)[0].abs().max(1.0));
+        }
+    }
+
+    #[test]
+    fn quantile_is_fitted_on_the_given_rows_only_and_round_trips() {
+        let x = skewed();
+        let train_rows: Vec<usize> = (0..200).filter(|i| i % 3 != 0).collect();
+        let train = x.select_rows(&train_rows);
+        let s = Scaling::Quantile.fit(&train).unwrap();
+        // The reference values are the training rows' order statistics, nothing else: every
+        // reference value lies within the training range, and with fewer than 1000 rows they
+        // are exactly the sorted training column.
+        let mut col = train.column(0);
+        col.sort_by(f64::total_cmp);
+        assert_eq!(s.quantiles[0], col);
+        // A held-out value below every training value maps to the lowest reference value's z.
+        let low = Matrix::from_rows(&[[col[0] - 1e-3, 0.0]]).unwrap();
+        let z = s.transform(&low).unwrap().row(0)[0];
+        assert_eq!(z, crate::normal::quantile(0.5 / col.len() as f64));
+        // Serialised and read back, the scaler maps every row to the same bits.
+        let json = serde_json::to_string(&s).unwrap();
+        let back: Scaler = serde_json::from_str(&json).unwrap();
+        back.check_fitted("scaler").unwrap();
+        assert_eq!(back.transform(&x).unwrap(), s.transform(&x).unwrap());
+        // An affine scaler's file has no quantiles field.
+        let std_json = serde_json::to_string(&Scaling::Standard.fit(&train).unwrap()).unwrap();
+        assert!(!std_json.contains("quantiles"));
+        // A corrupted file is refused: decreasing reference values.
+        let mut bad = back.clone();
+        bad.quantiles[0].swap(0, 5);
+        assert!(bad.check_fitted("scaler").is_err());
     }
 
     #[test]

@@ -9,6 +9,7 @@ use clap::{ArgGroup, Args, Parser, Subcommand};
 use pih_control::{Accommodation, ControllerName};
 use pih_insert::{MoveMode, PolicyKind};
 use pih_lab::insert::{DEFAULT_RANGE_MM, DEFAULT_SIGMA_MM, EstimatorKind};
+use pih_lab::train::KernelChoice;
 use pih_learn::features::FeatureSet;
 use pih_learn::scaling::Scaling;
 use pih_sim::Preset;
@@ -368,9 +369,16 @@ pub struct TrainArgs {
     #[arg(long, value_enum, value_name = "SET", default_value = "full")]
     pub features: FeatureSet,
 
-    /// Input scaling.
-    #[arg(long, value_enum, value_name = "KIND", default_value = "standard")]
-    pub scaling: Scaling,
+    /// Kernel shape of the GPs: one length scale, one per feature, or per model the better of
+    /// the two (and of standard and quantile scaling, unless --scaling fixes it) by 5-fold
+    /// cross-validation on the training rows; metrics.json lists every candidate's scores.
+    #[arg(long, value_enum, value_name = "KIND", default_value = "auto")]
+    pub kernel: KernelChoice,
+
+    /// Input scaling, fitted on the training rows (default: standard for a fixed kernel, chosen
+    /// by --kernel auto).
+    #[arg(long, value_enum, value_name = "KIND")]
+    pub scaling: Option<Scaling>,
 
     /// Fraction of the episodes held out for the test metrics (stratified by the signs of ex
     /// and ey), in (0, 1).
@@ -387,10 +395,12 @@ pub struct TrainArgs {
     #[arg(long, value_name = "N", default_value_t = 1)]
     pub seed: u64,
 
-    /// Random restarts of each hyper-parameter search, after the run from the default start.
-    #[arg(long, value_name = "N", default_value_t = 2,
+    /// Random restarts of each hyper-parameter search, after the run from the default start
+    /// (default: 2 for a fixed kernel; 0 for --kernel auto, whose ARD searches start from the
+    /// isotropic optimum).
+    #[arg(long, value_name = "N",
           value_parser = clap::value_parser!(u64).range(0..=50))]
-    pub restarts: u64,
+    pub restarts: Option<u64>,
 
     /// Most rows a GP is fitted on, 10 to 20000: a larger table is subsampled to this many
     /// (seeded by --seed; metrics.json and the summary say so). A GP's time grows as the cube of

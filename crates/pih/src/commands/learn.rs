@@ -21,11 +21,15 @@ pub fn run_train(args: &TrainArgs) -> Result<String, CliError> {
     }
     let params = TrainParams {
         features: args.features,
+        kernel: args.kernel,
         scaling: args.scaling,
         test_fraction: args.test_fraction,
         folds: args.folds,
         seed: args.seed,
-        restarts: args.restarts,
+        restarts: args.restarts.unwrap_or(match args.kernel {
+            train::KernelChoice::Auto => train::AUTO_RESTARTS,
+            _ => train::FIXED_RESTARTS,
+        }),
         max_rows: args.max_rows as usize,
     }
     .check()?;

@@ -51,7 +51,24 @@ fn train_writes_the_model_and_metrics_and_is_deterministic() {
     let text = train(&dir.join("a"), &[]);
     assert!(text.contains("accuracy x"), "{text}");
     let m = json(&dir.join("a/metrics.json"));
-    assert_eq!(m["schema_version"], 1);
+    assert_eq!(m["schema_version"], 2);
+    // The default chooses per model among 2 kernels x 2 scalings by cross-validation, and
+    // says what every candidate scored.
+    assert_eq!(m["kernel"], "auto");
+    assert!(m["scaling"].is_null());
+    let models = m["selection"]["models"].as_array().unwrap();
+    assert_eq!(models.len(), 4);
+    for (sel, hyper) in models.iter().zip(m["hyper_parameters"].as_array().unwrap()) {
+        let cands = sel["candidates"].as_array().unwrap();
+        assert_eq!(cands.len(), 4);
+        let chosen = &cands[sel["chosen"].as_u64().unwrap() as usize];
+        let best = cands
+            .iter()
+            .map(|c| c["cv_score"].as_f64().unwrap())
+            .fold(f64::INFINITY, f64::min);
+        assert!(chosen["cv_score"].as_f64().unwrap() <= best / 0.99, "{sel}");
+        assert_eq!(chosen["candidate"]["scaling"], hyper["scaling"], "{sel}");
+    }
     assert_eq!(m["controller"], "nonlinear");
     assert_eq!(m["features"], "full");
     assert_eq!(m["split"]["kind"], "holdout");
@@ -93,6 +110,45 @@ fn train_writes_the_model_and_metrics_and_is_deterministic() {
     assert_eq!(r["split"]["kind"], "k_fold");
     assert_eq!(r["feature_names"].as_array().unwrap().len(), 4);
     assert!(r["scores_std"]["accuracy_x"].as_f64().unwrap() >= 0.0);
+
+    // A fixed kernel and scaling: ARD on quantile-normal features, saved and read back.
+    train(
+        &dir.join("q"),
+        &["--kernel", "ard", "--scaling", "quantile"],
+    );
+    let q = json(&dir.join("q/metrics.json"));
+    assert_eq!(q["kernel"], "ard");
+    assert_eq!(q["scaling"], "quantile");
+    assert!(q.get("selection").is_none());
+    for h in q["hyper_parameters"].as_array().unwrap() {
+        assert_eq!(h["scaling"], "quantile");
+        assert_eq!(
+            h["kernel"]["length_scale"]["per_feature"]
+                .as_array()
+                .unwrap()
+                .len(),
+            6
+        );
+    }
+    let qm = json(&dir.join("q/model.json"));
+    assert!(
+        qm["regressor_x"]["scaler"]["quantiles"]
+            .as_array()
+            .unwrap()
+            .len()
+            == 6,
+        "{qm}"
+    );
+    let text = ok(&[
+        "predict",
+        "--model",
+        s(&dir.join("q/model.json")),
+        "--wrench",
+        "-1,0,-20,0,0.1,0",
+        "--json",
+    ]);
+    let p: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert!(p["ex_mm"].as_f64().unwrap().is_finite(), "{p}");
 }
 
 #[test]
