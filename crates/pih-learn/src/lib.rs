@@ -27,6 +27,7 @@
 
 #![warn(missing_docs)]
 
+pub mod calibration;
 pub mod error;
 pub mod features;
 pub mod forest;
