@@ -1,13 +1,15 @@
 //! The figures of the experiments, each drawn once as PNG (report, README) and once as SVG
 //! (papers), with plotters and an embedded font: [`force`] (the sensed wrench, figure 4),
 //! [`convergence`] (figures 5-8), [`importance`] (figure 9), [`paths`] (the corrective paths of
-//! insertion trials).
+//! insertion trials), [`reliability`] (the calibration of the classifiers' probabilities and of
+//! the regressors' intervals).
 
 pub mod convergence;
 pub mod envelope;
 pub mod force;
 pub mod importance;
 pub mod paths;
+pub mod reliability;
 pub mod shift;
 pub mod sweep;
 
