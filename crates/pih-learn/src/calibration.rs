@@ -21,8 +21,8 @@ pub const STANDARD_LEVELS: [f64; 3] = [0.5, 0.9, 0.95];
 /// Largest number of reliability bins accepted.
 pub const MAX_BINS: usize = 100;
 
-/// Probabilities are clipped to [`LOG_LOSS_CLIP`, 1 - `LOG_LOSS_CLIP`] in [`log_loss`], so that a
-/// confident mistake costs at most -ln(1e-15) ≈ 34.5 nats instead of infinity.
+/// Probabilities are clipped to [1e-15, 1 - 1e-15] in [`log_loss`], so that a certain mistake
+/// costs -ln(1e-15) ≈ 34.5 nats instead of infinity.
 pub const LOG_LOSS_CLIP: f64 = 1e-15;
 
 /// Φ(x), the standard normal CDF, dimensionless in [0, 1]; accurate to a few ulps in both tails
@@ -56,15 +56,15 @@ fn probit(p: f64) -> f64 {
         3.387_132_872_796_366_6,
         133.141_667_891_784_38,
         1_971.590_950_306_551_4,
-        13_731.693_765_509_461,
-        45_921.953_931_549_871,
+        13_731.693_765_509_46,
+        45_921.953_931_549_87,
         67_265.770_927_008_7,
-        33_430.575_583_588_128,
+        33_430.575_583_588_13,
         2_509.080_928_730_122_7,
     ];
     const CENTRE_DEN: [f64; 8] = [
         1.0,
-        42.313_330_701_600_911,
+        42.313_330_701_600_91,
         687.187_007_492_057_9,
         5_394.196_021_424_751,
         21_213.794_301_586_596,
@@ -84,16 +84,16 @@ fn probit(p: f64) -> f64 {
     ];
     const NEAR_DEN: [f64; 8] = [
         1.0,
-        2.053_191_626_637_758_8,
+        2.053_191_626_637_759,
         1.676_384_830_183_803_8,
-        0.689_767_334_985_100_0,
+        0.689_767_334_985_1,
         0.148_103_976_427_480_07,
         0.015_198_666_563_616_457,
         5.475_938_084_995_345e-4,
         1.050_750_071_644_416_8e-9,
     ];
     const FAR_NUM: [f64; 8] = [
-        6.657_904_643_501_103_8,
+        6.657_904_643_501_104,
         5.463_784_911_164_114,
         1.784_826_539_917_291_3,
         0.296_560_571_828_504_9,
@@ -109,7 +109,7 @@ fn probit(p: f64) -> f64 {
         0.014_875_361_290_850_615,
         7.868_691_311_456_133e-4,
         1.846_318_317_510_054_7e-5,
-        1.421_511_758_316_445_9e-7,
+        1.421_511_758_316_446e-7,
         2.044_263_103_389_939_8e-15,
     ];
     let q = p - 0.5;
@@ -356,8 +356,8 @@ pub fn brier_score(probabilities: &[f64], labels: &[bool]) -> Result<f64, LearnE
 }
 
 /// The log loss -mean(y_i ln p_i + (1 - y_i) ln(1 - p_i)) in nats per sample, with each
-/// probability clipped to [[`LOG_LOSS_CLIP`], 1 - [`LOG_LOSS_CLIP`]] first (as scikit-learn
-/// did): ln 2 ≈ 0.693 for p = ½ always.
+/// probability first clipped to within [`LOG_LOSS_CLIP`] of 0 and 1 (as scikit-learn did):
+/// ln 2 ≈ 0.693 for p = ½ always, at most -ln(1e-15) ≈ 34.5 for a certain mistake.
 pub fn log_loss(probabilities: &[f64], labels: &[bool]) -> Result<f64, LearnError> {
     check_probabilities(probabilities, labels)?;
     let s: f64 = probabilities

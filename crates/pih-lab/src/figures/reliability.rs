@@ -133,6 +133,7 @@ impl Figure for ReliabilityFigure<'_> {
             .configure_mesh()
             .disable_x_mesh()
             .x_desc("predicted probability (bin)")
+            .y_label_formatter(&|v| format!("{v:.0}"))
             .y_desc("samples")
             .label_style((FONT, 18))
             .axis_desc_style((FONT, 22))
@@ -166,6 +167,9 @@ pub fn reliability_diagram(
     }
     save_both(&ReliabilityFigure { curves }, out_stem)
 }
+
+/// Top of the coverage chart's axis: above 1, so that the legend sits over no bar.
+const TOP: f64 = 1.25;
 
 /// Observed against nominal coverage, grouped by level.
 struct CoverageFigure<'a> {
@@ -206,7 +210,7 @@ impl Figure for CoverageFigure<'_> {
             .margin(20)
             .x_label_area_size(50)
             .y_label_area_size(80)
-            .build_cartesian_2d(-0.5..n as f64 - 0.5, 0.0..1.05)?;
+            .build_cartesian_2d(-0.5..n as f64 - 0.5, 0.0..TOP)?;
         chart
             .configure_mesh()
             .disable_x_mesh()
@@ -215,6 +219,14 @@ impl Figure for CoverageFigure<'_> {
                 let i = v.round();
                 if (v - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < names.len() {
                     names[i as usize].clone()
+                } else {
+                    String::new()
+                }
+            })
+            .y_labels(7)
+            .y_label_formatter(&|v| {
+                if *v <= 1.0 {
+                    format!("{v:.1}")
                 } else {
                     String::new()
                 }
@@ -244,7 +256,7 @@ impl Figure for CoverageFigure<'_> {
             for (j, cov) in coverage.iter().enumerate() {
                 let x = centre(j);
                 let se = 2.0 * cov.standard_error();
-                let (lo, hi, cap) = (cov.nominal - se, (cov.nominal + se).min(1.05), width / 5.0);
+                let (lo, hi, cap) = (cov.nominal - se, (cov.nominal + se).min(1.0), width / 5.0);
                 chart.draw_series([
                     PathElement::new(vec![(x, lo), (x, hi)], stroke),
                     PathElement::new(vec![(x - cap, hi), (x + cap, hi)], stroke),
