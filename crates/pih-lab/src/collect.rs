@@ -22,14 +22,14 @@ use pih_control::{
 };
 use pih_core::params::ensure;
 use pih_core::{InvalidParameter, Valid, Validate, files};
-use pih_sim::{TestBedConfig, controller, start_episode};
+use pih_sim::{PlannedEpisode, TestBedConfig, controller, start_episode};
 use rayon::prelude::*;
 
 use crate::cell::{CellChoice, RealSetup, reposition};
 use crate::error::LabError;
-use crate::formats::folder::{self, Meta, RunIdentity, Shard};
+use crate::formats::folder::{self, ActiveSpec, Meta, Plans, RunIdentity, Shard};
 use crate::formats::trace::{self, COLUMNS, TraceHeader};
-use crate::progress::{Progress, TaskKind};
+use crate::progress::{Progress, Task, TaskKind};
 use crate::threads::thread_pool;
 
 /// Largest half-width of a collection's misalignment range, mm: beyond it the peg misses the
@@ -124,80 +124,23 @@ pub fn collect_on(
     progress: &dyn Progress,
 ) -> Result<CollectReport, LabError> {
     let started = Instant::now();
-    let (config, cell_name) = match cell {
-        CellChoice::Simulated => (params.config, None),
-        CellChoice::Real(setup) => (setup.config(&params.config)?, Some(setup.name())),
-    };
-    let config = &config;
-    let signature = SignatureParams {
-        stop_at_convergence: !params.full,
-        ..Default::default()
-    };
-    signature.check_period(config.timing.dt)?;
-    let signature_checked = signature.check()?;
-    let identity = RunIdentity {
-        schema_version: folder::SCHEMA_VERSION,
-        program_version: env!("CARGO_PKG_VERSION").into(),
-        controller: params.controller.as_str().into(),
-        seed: params.seed,
-        episodes: params.episodes,
-        shard: params.shard,
-        range_mm: params.range_mm,
-        full: params.full,
-        signature,
-        config_units: "SI".into(),
-        config: **config,
-        cell: cell_name,
-    };
-    let pool = thread_pool(params.threads)?;
+    let run = Prepared::new(params, cell, None)?;
     let dir = out;
-    folder::open(dir, &identity)?;
-
-    let slice = identity.slice();
-    // Resume: a trace that reads back whole and belongs to this run is a finished episode.
-    let found: Vec<(u64, Option<TraceHeader>, bool)> = pool.install(|| {
-        slice
-            .clone()
-            .into_par_iter()
-            .map(|i| {
-                let exists = folder::trace_path(dir, i).exists();
-                let header = exists
-                    .then(|| folder::read_trace(dir, &identity, i).ok())
-                    .flatten()
-                    .map(|t| t.header);
-                (i, header, exists)
-            })
-            .collect()
-    });
-    let todo: Vec<u64> = found
-        .iter()
-        .filter(|(_, h, _)| h.is_none())
-        .map(|(i, _, _)| *i)
-        .collect();
-    let replaced = found.iter().filter(|(_, h, e)| h.is_none() && *e).count();
-    let mut headers: Vec<TraceHeader> = found.into_iter().filter_map(|(_, h, _)| h).collect();
-    let resumed = headers.len() as u64;
+    folder::open(dir, &run.identity)?;
+    let plans = Plans::random();
+    let slice = run.identity.slice();
+    let scan = run.scan(dir, &plans, slice.clone());
+    let resumed = scan.headers.len() as u64;
+    let mut headers = scan.headers;
 
     let task = progress.task(TaskKind::Episodes, Some(slice.end - slice.start), resumed);
     let run_started = Instant::now();
-    let attempt = Attempt {
-        dir,
-        identity: &identity,
-        config,
-        controller: params.controller,
-        signature: &signature_checked,
-    };
+    let attempt = run.attempt(dir);
     let ran: Result<Vec<TraceHeader>, LabError> = match cell {
-        CellChoice::Simulated => pool.install(|| {
-            todo.par_iter()
-                .map(|&i| {
-                    let header = attempt.run(i);
-                    task.advance(1);
-                    header
-                })
-                .collect()
-        }),
-        CellChoice::Real(setup) => attempt.run_on_real_cell(setup, &todo, &mut || task.advance(1)),
+        CellChoice::Simulated => run.run_simulated(&attempt, &plans, &scan.todo, &*task),
+        CellChoice::Real(setup) => {
+            attempt.run_on_real_cell(setup, &scan.todo, &mut || task.advance(1))
+        }
     };
     drop(task);
     let ran = ran?;
@@ -208,12 +151,12 @@ pub fn collect_on(
     let wall_time_s = started.elapsed().as_secs_f64();
     // A real cell runs its episodes one after another, in the calling thread.
     let threads = match cell {
-        CellChoice::Simulated => pool.current_num_threads(),
+        CellChoice::Simulated => run.pool.current_num_threads(),
         CellChoice::Real(_) => 1,
     };
     let meta = folder::finish(
         dir,
-        &identity,
+        &run.identity,
         &headers,
         resumed,
         wall_time_s,
@@ -222,16 +165,146 @@ pub fn collect_on(
     Ok(CollectReport {
         meta,
         slice,
-        ran: todo.len(),
-        replaced,
+        ran: scan.todo.len(),
+        replaced: scan.replaced,
         run_time_s,
         median_converged_s: folder::median_converged(&headers),
         dir: dir.to_path_buf(),
     })
 }
 
+/// A collection ready to run: its identity, test bed, signature recording and threads.
+pub(crate) struct Prepared {
+    pub(crate) identity: RunIdentity,
+    pub(crate) config: Valid<TestBedConfig>,
+    pub(crate) controller: Accommodation,
+    pub(crate) signature: Valid<SignatureParams>,
+    pub(crate) pool: rayon::ThreadPool,
+}
+
+/// What a look at a folder's traces found, for some episodes.
+pub(crate) struct Scan {
+    /// The episodes still to run, in order.
+    pub(crate) todo: Vec<u64>,
+    /// Of those, episodes whose trace file was there but damaged or of another plan.
+    pub(crate) replaced: usize,
+    /// The headers of the finished ones, in episode order.
+    pub(crate) headers: Vec<TraceHeader>,
+}
+
+impl Prepared {
+    /// Checks `params` on `cell` and builds the run's identity (`active`: how an active
+    /// collection chooses its misalignments).
+    pub(crate) fn new(
+        params: &Valid<CollectParams>,
+        cell: &CellChoice,
+        active: Option<ActiveSpec>,
+    ) -> Result<Self, LabError> {
+        let (config, cell_name) = match cell {
+            CellChoice::Simulated => (params.config, None),
+            CellChoice::Real(setup) => (setup.config(&params.config)?, Some(setup.name())),
+        };
+        let signature = SignatureParams {
+            stop_at_convergence: !params.full,
+            ..Default::default()
+        };
+        signature.check_period(config.timing.dt)?;
+        let signature_checked = signature.check()?;
+        let identity = RunIdentity {
+            schema_version: folder::SCHEMA_VERSION,
+            program_version: env!("CARGO_PKG_VERSION").into(),
+            controller: params.controller.as_str().into(),
+            seed: params.seed,
+            episodes: params.episodes,
+            shard: params.shard,
+            range_mm: params.range_mm,
+            full: params.full,
+            signature,
+            config_units: "SI".into(),
+            config: *config,
+            cell: cell_name,
+            active,
+        };
+        Ok(Self {
+            identity,
+            config,
+            controller: params.controller,
+            signature: signature_checked,
+            pool: thread_pool(params.threads)?,
+        })
+    }
+
+    /// The traces of `episodes` in `dir`: a trace that reads back whole and belongs to this run
+    /// (as `plans` plans it) is a finished episode.
+    pub(crate) fn scan(&self, dir: &Path, plans: &Plans, episodes: Range<u64>) -> Scan {
+        let identity = &self.identity;
+        let found: Vec<(u64, Option<TraceHeader>, bool)> = self.pool.install(|| {
+            episodes
+                .into_par_iter()
+                .map(|i| {
+                    let exists = folder::trace_path(dir, i).exists();
+                    let header = exists
+                        .then(|| folder::read_trace(dir, identity, plans, i).ok())
+                        .flatten()
+                        .map(|t| t.header);
+                    (i, header, exists)
+                })
+                .collect()
+        });
+        let todo = found
+            .iter()
+            .filter(|(_, h, _)| h.is_none())
+            .map(|(i, _, _)| *i)
+            .collect();
+        let replaced = found.iter().filter(|(_, h, e)| h.is_none() && *e).count();
+        let headers = found.into_iter().filter_map(|(_, h, _)| h).collect();
+        Scan {
+            todo,
+            replaced,
+            headers,
+        }
+    }
+
+    /// What every episode of the run in `dir` shares.
+    pub(crate) fn attempt<'a>(&'a self, dir: &'a Path) -> Attempt<'a> {
+        Attempt {
+            dir,
+            identity: &self.identity,
+            config: &self.config,
+            controller: self.controller,
+            signature: &self.signature,
+        }
+    }
+
+    /// Runs the episodes `todo` on the simulated test bed in parallel, as `plans` plans them;
+    /// returns their headers in the order of `todo`.
+    pub(crate) fn run_simulated(
+        &self,
+        attempt: &Attempt<'_>,
+        plans: &Plans,
+        todo: &[u64],
+        task: &dyn Task,
+    ) -> Result<Vec<TraceHeader>, LabError> {
+        self.pool.install(|| {
+            todo.par_iter()
+                .map(|&i| {
+                    let plan = plans.plan(attempt.identity, i).ok_or_else(|| {
+                        LabError::failed(
+                            "active collection",
+                            format!("episode {i} was run before its misalignment was chosen"),
+                        )
+                    })?;
+                    let header = attempt.run(i, &plan);
+                    task.advance(1);
+                    header
+                })
+                .collect()
+        })
+    }
+}
+
 /// What every episode of a collection shares.
-struct Attempt<'a> {
+pub(crate) struct Attempt<'a> {
     dir: &'a Path,
     identity: &'a RunIdentity,
     config: &'a Valid<TestBedConfig>,
@@ -240,17 +313,17 @@ struct Attempt<'a> {
 }
 
 impl Attempt<'_> {
-    /// Runs episode `i` on the simulated test bed and writes its trace; returns its header.
-    fn run(&self, i: u64) -> Result<TraceHeader, LabError> {
+    /// Runs episode `i`, planned as `plan`, on the simulated test bed and writes its trace;
+    /// returns its header.
+    fn run(&self, i: u64, plan: &PlannedEpisode) -> Result<TraceHeader, LabError> {
         let cfg = self.config;
         let name = self.controller.controller();
-        let plan = self.identity.plan(i);
         let episode = start_episode(cfg, controller(cfg, name), &plan.scenario, plan.sensor_seed)
             .map_err(|e| LabError::Episode {
             index: i,
             source: e.into(),
         })?;
-        Ok(self.record(i, episode)?.0)
+        Ok(self.record(i, plan, episode)?.0)
     }
 
     /// Runs the episodes `todo` in order in one session on the real cell of `setup`, moving the
@@ -273,7 +346,8 @@ impl Attempt<'_> {
         // steps from it.
         let mut last_command = None;
         for &i in todo {
-            let e = self.identity.plan(i).scenario.misalignment;
+            let plan = self.identity.plan(i);
+            let e = plan.scenario.misalignment;
             let start = Vector3::new(e.x, e.y, cfg.trajectory.start_height);
             let episode_error = |e: pih_control::CellError| LabError::Episode {
                 index: i,
@@ -290,7 +364,7 @@ impl Attempt<'_> {
                 &safety,
             )
             .map_err(episode_error)?;
-            let (header, command) = self.record(i, episode)?;
+            let (header, command) = self.record(i, &plan, episode)?;
             headers.push(header);
             last_command = command;
             done();
@@ -298,16 +372,16 @@ impl Attempt<'_> {
         Ok(headers)
     }
 
-    /// Runs `episode`, the attempt of episode `i`, and writes its trace; returns its header and
-    /// its last command (W).
+    /// Runs `episode`, the attempt of episode `i` planned as `plan`, and writes its trace;
+    /// returns its header and its last command (W).
     fn record<C: Cell>(
         &self,
         i: u64,
+        plan: &PlannedEpisode,
         episode: Episode<C>,
     ) -> Result<(TraceHeader, Option<pih_control::Vector6>), LabError> {
         let (dir, identity, cfg, signature) =
             (self.dir, self.identity, self.config, self.signature);
-        let plan = identity.plan(i);
         // Room for a full attempt up front (capped: a very long configured attempt grows instead).
         let mut rows: Vec<[f32; 6]> = Vec::with_capacity(cfg.control_steps().min(1 << 20));
         let mut t0 = None;
@@ -321,7 +395,7 @@ impl Attempt<'_> {
             index: i,
             source: e,
         })?;
-        let [ex_mm, ey_mm] = folder::planned_mm(&plan);
+        let [ex_mm, ey_mm] = folder::planned_mm(plan);
         let (w, o) = (&sig.wrench, &sig.outcome);
         let header = TraceHeader {
             run: identity.hash(),

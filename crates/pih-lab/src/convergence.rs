@@ -90,10 +90,11 @@ pub fn convergence(
     let window = window as usize;
     let fz = COLUMNS.iter().position(|c| *c == "fz_n").unwrap_or(2);
     let slice: Vec<u64> = identity.slice().collect();
+    let plans = folder::Plans::load(data, &identity)?;
     let series: Vec<Series> = slice
         .par_iter()
         .map(|&i| {
-            let trace = folder::read_trace(data, &identity, i)?;
+            let trace = folder::read_trace(data, &identity, &plans, i)?;
             let column = trace.column(fz);
             if let Some(r) = column.iter().position(|v| !v.is_finite()) {
                 return Err(LabError::input(

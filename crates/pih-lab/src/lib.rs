@@ -18,10 +18,12 @@
 //! JSON to learn what it computed. Long jobs report to a [`Progress`]. Files are written
 //! atomically (`pih_core::files`). SI units inside; mm and N where a file's column says so.
 
+pub mod active;
 pub mod cell;
 pub mod collect;
 pub mod config;
 pub mod convergence;
+pub mod curve;
 pub mod error;
 pub mod figures;
 pub mod formats;

@@ -9,7 +9,7 @@ use pih_core::files;
 use rayon::prelude::*;
 
 use crate::error::LabError;
-use crate::formats::folder::{self, Meta, RunIdentity};
+use crate::formats::folder::{self, Meta, Plans, RunIdentity};
 use crate::formats::trace::TraceHeader;
 
 /// What a merge did.
@@ -43,18 +43,28 @@ pub fn merge(shards: &[PathBuf], out: &Path) -> Result<MergeReport, LabError> {
 
     // Each trace is checked against its shard's own identity; its episode's misalignment is
     // the joined run's too (it depends on the seed and the index only).
-    let ids: Vec<(&Path, RunIdentity)> = shards
+    // An active collection (never sharded) brings the misalignments it chose.
+    let ids: Vec<(&Path, RunIdentity, Plans)> = shards
         .iter()
-        .map(|(d, m)| (d.as_path(), m.identity()))
-        .collect();
-    let jobs: Vec<(&Path, &RunIdentity, u64)> = ids
+        .map(|(d, m)| {
+            let id = m.identity();
+            Plans::load(d, &id).map(|plans| (d.as_path(), id, plans))
+        })
+        .collect::<Result<_, _>>()?;
+    if identity.active.is_some()
+        && let Some((dir, id, _)) = ids.first()
+        && let Some(plan) = folder::read_active(dir, id)?
+    {
+        folder::write_active(out, &plan)?;
+    }
+    let jobs: Vec<(&Path, &RunIdentity, &Plans, u64)> = ids
         .iter()
-        .flat_map(|(dir, id)| id.slice().map(move |i| (*dir, id, i)))
+        .flat_map(|(dir, id, plans)| id.slice().map(move |i| (*dir, id, plans, i)))
         .collect();
     let mut headers: Vec<TraceHeader> = jobs
         .par_iter()
-        .map(|&(dir, id, i)| {
-            let trace = folder::read_trace(dir, id, i)?;
+        .map(|&(dir, id, plans, i)| {
+            let trace = folder::read_trace(dir, id, plans, i)?;
             files::write_bytes_unsynced(&folder::trace_path(out, i), trace.bytes())?;
             Ok(trace.header)
         })

@@ -40,11 +40,16 @@ pub enum Command {
     /// Print a configuration as TOML (SI units): the default one, or a preset's with --preset,
     /// to start a configuration file from.
     Config(ConfigPrintArgs),
-    /// Run a collection of insertion attempts with random misalignments (paper V-A) and record
-    /// each one's force signature and sensor trace; resumable, shardable, parallel.
+    /// Run a collection of insertion attempts with random misalignments (paper V-A), or with
+    /// misalignments chosen where the models are least sure (--active), and record each one's
+    /// force signature and sensor trace; resumable, shardable, parallel.
     Collect(CollectArgs),
     /// Join the folders of `pih collect --shard I/N` runs into one collection.
     Merge(MergeArgs),
+    /// The learning curve of random against active collection: a held-out collection, a random
+    /// and an active one; the models of the first n episodes of each, scored on the held-out
+    /// set (curve.json, curve.csv, learning_curve.png/.svg).
+    LearningCurve(LearningCurveArgs),
     /// The convergence analysis of a collection (paper V-B, criterion (3)): window statistics
     /// of F_z over episodes, convergence.json and figures 5-8.
     Convergence(ConvergenceArgs),
@@ -309,6 +314,95 @@ pub struct CollectArgs {
     /// ([cell.frames] taught_hole_mm) and down to the start height. --threads does not apply.
     #[command(flatten)]
     pub cell: RealCellArgs,
+
+    /// Active collection: each batch of episodes goes where the models fitted on the episodes
+    /// before it are least sure (predicted error and wrong-sign chance of the misalignment
+    /// models at the signature a surrogate predicts); the first batch is random. Writes
+    /// active.json with the chosen misalignments. Simulation only, not sharded.
+    #[arg(long)]
+    pub active: bool,
+
+    /// Episodes per batch of an active collection, 2 to 1000 (each batch runs in parallel).
+    #[arg(long, value_name = "B", requires = "active",
+          default_value_t = pih_lab::active::DEFAULT_BATCH)]
+    pub batch: u64,
+
+    /// Candidate misalignments scored for each batch of an active collection, 100 to 100000.
+    #[arg(long, value_name = "M", requires = "active",
+          default_value_t = pih_lab::active::DEFAULT_POOL)]
+    pub pool: u64,
+
+    /// Random restarts of the hyper-parameter searches of an active collection's models, 0 to
+    /// 10.
+    #[arg(long, value_name = "R", requires = "active",
+          default_value_t = pih_lab::active::DEFAULT_RESTARTS)]
+    pub active_restarts: u64,
+}
+
+/// Arguments of `pih learning-curve`.
+#[derive(Debug, Args)]
+pub struct LearningCurveArgs {
+    /// Accommodation controller of the collections.
+    #[arg(long, value_enum, value_name = "NAME", default_value = "linear")]
+    pub controller: Accommodation,
+
+    /// Seed of the random and the active collections and of the fits.
+    #[arg(long, value_name = "S", default_value_t = 1)]
+    pub seed: u64,
+
+    /// Seed of the held-out collection (another than --seed).
+    #[arg(long, value_name = "S", default_value_t = 1001)]
+    pub heldout_seed: u64,
+
+    /// Episodes of the held-out collection.
+    #[arg(long, value_name = "N", default_value_t = 300)]
+    pub heldout: u64,
+
+    /// Sizes at which the random collection is scored, increasing; the largest is the
+    /// reference the active collection is held against.
+    #[arg(long, value_name = "N,N,...", value_delimiter = ',',
+          default_value = "25,50,75,100,150,200,400,800,1200")]
+    pub random_sizes: Vec<u64>,
+
+    /// Sizes at which the active collection is scored, increasing (multiples of --batch are
+    /// what an active collection of that length holds).
+    #[arg(long, value_name = "N,N,...", value_delimiter = ',',
+          default_value = "25,50,75,100,150,200,300,400")]
+    pub active_sizes: Vec<u64>,
+
+    /// Episodes per batch of the active collection.
+    #[arg(long, value_name = "B", default_value_t = pih_lab::active::DEFAULT_BATCH)]
+    pub batch: u64,
+
+    /// Candidates scored per batch of the active collection.
+    #[arg(long, value_name = "M", default_value_t = pih_lab::active::DEFAULT_POOL)]
+    pub pool: u64,
+
+    /// Restarts of the active collection's hyper-parameter searches.
+    #[arg(long, value_name = "R", default_value_t = pih_lab::active::DEFAULT_RESTARTS)]
+    pub active_restarts: u64,
+
+    /// Restarts of each scored fit's hyper-parameter searches (as `pih train --restarts`).
+    #[arg(long, value_name = "R", default_value_t = 2)]
+    pub restarts: u64,
+
+    /// Half-widths of the misalignment ranges, mm, of all three collections.
+    #[arg(long, value_name = "X,Y", default_value = "3,3")]
+    pub range_mm: String,
+
+    /// The test bed: a configuration file, a preset, or both (see `pih config`).
+    #[command(flatten)]
+    pub config: ConfigArgs,
+
+    /// Worker threads (default: rayon's). The results do not depend on it.
+    #[arg(long, value_name = "T",
+          value_parser = clap::value_parser!(u64).range(1..=1024))]
+    pub threads: Option<u64>,
+
+    /// Output folder: heldout/, random/, active/ (collection folders, continued if there),
+    /// curve.json, curve.csv, learning_curve.png/.svg.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
 }
 
 /// Arguments of `pih merge`.

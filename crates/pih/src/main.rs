@@ -39,6 +39,7 @@ fn main() -> ExitCode {
         Command::Config(args) => Ok(commands::config::run(args)),
         Command::Collect(args) => commands::collect::run(args),
         Command::Merge(args) => commands::collect::run_merge(args),
+        Command::LearningCurve(args) => commands::curve::run(args),
         Command::Convergence(args) => commands::convergence::run(args),
         Command::Train(args) => commands::learn::run_train(args),
         Command::Importance(args) => commands::learn::run_importance(args),

@@ -7,6 +7,7 @@ pub mod convergence;
 pub mod envelope;
 pub mod force;
 pub mod importance;
+pub mod learning_curve;
 pub mod paths;
 pub mod shift;
 pub mod sweep;

@@ -6,7 +6,9 @@
 //!   only when complete, so an interrupted run keeps every episode it finished;
 //! - `signatures.csv`: one row per episode, sorted, built from the traces' headers only, so a
 //!   resumed, a merged and an uninterrupted run write the same bytes;
-//! - `meta.json`: the identity again, with counts, wall time and threads ([`Meta`]).
+//! - `meta.json`: the identity again, with counts, wall time and threads ([`Meta`]);
+//! - `active.json`, in an active collection only (`pih collect --active`): the misalignment
+//!   chosen for each episode ([`ActivePlan`]), written before the episodes of its batch run.
 
 use std::fs;
 use std::io;
@@ -35,6 +37,10 @@ pub const META_FILE: &str = "meta.json";
 pub const SIGNATURES_FILE: &str = "signatures.csv";
 /// The folder of trace files.
 pub const EPISODES_DIR: &str = "episodes";
+/// The misalignments an active collection chose.
+pub const ACTIVE_FILE: &str = "active.json";
+/// Layout version of `active.json`.
+pub const ACTIVE_SCHEMA_VERSION: u32 = 1;
 
 /// One slice of a collection: the I-th (0-based) of N contiguous slices of its episodes, so a
 /// collection can run as an array job, and a merge joins the slices.
@@ -97,6 +103,130 @@ pub struct RunIdentity {
     /// The real cell the episodes ran on (`melfa://… netft://…`); absent for the simulation.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cell: Option<String>,
+    /// How an active collection chooses its misalignments (`pih collect --active`); absent for
+    /// a collection that draws them at random (its run.json and fingerprint stay as before).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub active: Option<ActiveSpec>,
+}
+
+/// How an active collection chooses each batch's misalignments ([`crate::active`]); part of the
+/// run's identity, since it decides the episodes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ActiveSpec {
+    /// Episodes per batch: each batch is chosen from the episodes before it and runs in parallel.
+    pub batch: u64,
+    /// Candidate misalignments scored for each batch (drawn afresh per batch, seeded).
+    pub pool: u64,
+    /// Random restarts of each hyper-parameter search of the acquisition's models.
+    pub restarts: u64,
+}
+
+/// One chosen episode of an active collection.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ActivePoint {
+    /// Its index.
+    pub episode: u64,
+    /// Its batch (episodes `batch·B .. (batch+1)·B`).
+    pub batch: u64,
+    /// Its misalignment, mm (the episode starts at `ex_mm · 1e-3` m).
+    pub ex_mm: f64,
+    /// Its misalignment, mm.
+    pub ey_mm: f64,
+    /// The acquisition score that chose it; null for the first batch, drawn at random.
+    pub score: Option<f64>,
+}
+
+/// `active.json`: the misalignments chosen so far, in episode order from 0.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ActivePlan {
+    /// Layout version, [`ACTIVE_SCHEMA_VERSION`].
+    pub schema_version: u32,
+    /// The collection's fingerprint ([`RunIdentity::hash`]).
+    pub run: String,
+    /// Episode i is `points[i]`.
+    pub points: Vec<ActivePoint>,
+}
+
+/// Where a collection's episodes start: drawn from the seed's streams, or as an active
+/// collection chose them.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Plans {
+    /// The chosen misalignments, mm, episode i at index i (active collections only).
+    chosen: Option<Vec<[f64; 2]>>,
+}
+
+impl Plans {
+    /// The plans of a collection that draws its misalignments at random.
+    pub fn random() -> Self {
+        Self { chosen: None }
+    }
+
+    /// The plans of an active collection that chose `points` (in episode order from 0).
+    pub fn chosen(points: &[ActivePoint]) -> Self {
+        Self {
+            chosen: Some(points.iter().map(|p| [p.ex_mm, p.ey_mm]).collect()),
+        }
+    }
+
+    /// The plans of the collection `identity` in `dir`: for an active one, its `active.json`
+    /// (none yet: no episode planned).
+    pub fn load(dir: &Path, identity: &RunIdentity) -> Result<Self, LabError> {
+        if identity.active.is_none() {
+            return Ok(Self::random());
+        }
+        let plan = read_active(dir, identity)?;
+        Ok(Self::chosen(&plan.map(|p| p.points).unwrap_or_default()))
+    }
+
+    /// Episode `i` of `identity`; None for an episode of an active collection not chosen yet.
+    pub fn plan(&self, identity: &RunIdentity, i: u64) -> Option<PlannedEpisode> {
+        match &self.chosen {
+            None => Some(identity.plan(i)),
+            Some(c) => {
+                let [ex, ey] = *c.get(usize::try_from(i).ok()?)?;
+                Some(identity.plan_at(i, [ex, ey]))
+            }
+        }
+    }
+}
+
+/// The folder's `active.json`, checked against `identity`; None if there is none yet.
+pub fn read_active(dir: &Path, identity: &RunIdentity) -> Result<Option<ActivePlan>, LabError> {
+    let path = dir.join(ACTIVE_FILE);
+    let Some(plan) = read_json::<ActivePlan>(&path)? else {
+        return Ok(None);
+    };
+    let bad = |m: String| Err(LabError::input(&path, m));
+    if plan.schema_version != ACTIVE_SCHEMA_VERSION {
+        return bad(format!(
+            "schema_version {}: this program reads {ACTIVE_SCHEMA_VERSION}",
+            plan.schema_version
+        ));
+    }
+    if plan.run != identity.hash() {
+        return bad(format!(
+            "belongs to the collection {}, not to this one ({})",
+            plan.run,
+            identity.hash()
+        ));
+    }
+    let [rx, ry] = identity.range_mm;
+    for (i, p) in plan.points.iter().enumerate() {
+        let inside = p.ex_mm.abs() <= rx && p.ey_mm.abs() <= ry;
+        if p.episode != i as u64 || !inside || p.episode >= identity.episodes {
+            return bad(format!(
+                "point {i} (episode {}, {} mm, {} mm) is out of order or outside the range \
+                 ±{rx},±{ry} mm of the collection's {} episodes",
+                p.episode, p.ex_mm, p.ey_mm, identity.episodes
+            ));
+        }
+    }
+    Ok(Some(plan))
+}
+
+/// Writes `active.json` (atomically).
+pub fn write_active(dir: &Path, plan: &ActivePlan) -> Result<(), LabError> {
+    Ok(files::write_json(&dir.join(ACTIVE_FILE), plan)?)
 }
 
 impl RunIdentity {
@@ -119,10 +249,18 @@ impl RunIdentity {
         format!("{:016x}", trace::fnv1a64(&json))
     }
 
-    /// Episode `i`: its misalignment and sensor seed.
+    /// Episode `i` as a random collection draws it: its misalignment and sensor seed.
     pub fn plan(&self, i: u64) -> PlannedEpisode {
         let [x, y] = self.range_mm;
         plan_episode(self.seed, i, Vector2::new(x * 1e-3, y * 1e-3))
+    }
+
+    /// Episode `i` started at the misalignment `e_mm` (mm) instead: the sensor seed of its own
+    /// stream, as in [`Self::plan`], so its noise does not depend on how it was chosen.
+    pub fn plan_at(&self, i: u64, e_mm: [f64; 2]) -> PlannedEpisode {
+        let mut plan = self.plan(i);
+        plan.scenario.misalignment = Vector2::new(e_mm[0] * 1e-3, e_mm[1] * 1e-3);
+        plan
     }
 
     /// The first field in which `self` differs from `other`, as "the seed (1 in the folder, 2 in
@@ -186,6 +324,18 @@ impl RunIdentity {
         .or_else(|| {
             let cell = |c: &Option<String>| c.clone().unwrap_or_else(|| "the simulation".into());
             field("cell", cell(&self.cell), cell(&other.cell))
+        })
+        .or_else(|| {
+            let active = |a: &Option<ActiveSpec>| {
+                a.map_or("random".into(), |a| {
+                    format!("active, batch {}, pool {}, restarts {}", a.batch, a.pool, a.restarts)
+                })
+            };
+            field(
+                "choice of misalignments",
+                active(&self.active),
+                active(&other.active),
+            )
         })
     }
 }
@@ -299,17 +449,35 @@ pub fn open(dir: &Path, identity: &RunIdentity) -> Result<(), LabError> {
     Ok(())
 }
 
-/// Reads episode `i`'s trace from `dir` and checks that it belongs to `identity`.
-pub fn read_trace(dir: &Path, identity: &RunIdentity, i: u64) -> Result<Trace, LabError> {
+/// Reads episode `i`'s trace from `dir` and checks that it belongs to `identity`, whose episodes
+/// start as `plans` says.
+pub fn read_trace(
+    dir: &Path,
+    identity: &RunIdentity,
+    plans: &Plans,
+    i: u64,
+) -> Result<Trace, LabError> {
     let path = trace_path(dir, i);
+    let plan = plans.plan(identity, i).ok_or_else(|| {
+        LabError::input(
+            &path,
+            format!("episode {i} has no misalignment in the folder's {ACTIVE_FILE}"),
+        )
+    })?;
     let bytes = fs::read(&path).map_err(|e| LabError::input(&path, format!("cannot read: {e}")))?;
     let trace = trace::decode(bytes).map_err(|m| LabError::input(&path, m))?;
-    check_header(identity, i, &trace.header).map_err(|m| LabError::input(&path, m))?;
+    check_header(identity, &plan, i, &trace.header).map_err(|m| LabError::input(&path, m))?;
     Ok(trace)
 }
 
-/// Whether `header` is episode `i` of `identity`: its index, misalignment and control period.
-fn check_header(identity: &RunIdentity, i: u64, header: &TraceHeader) -> Result<(), String> {
+/// Whether `header` is episode `i` of `identity`, planned as `plan`: its index, misalignment and
+/// control period.
+fn check_header(
+    identity: &RunIdentity,
+    plan: &PlannedEpisode,
+    i: u64,
+    header: &TraceHeader,
+) -> Result<(), String> {
     if header.episode != i {
         return Err(format!("holds episode {}, not {i}", header.episode));
     }
@@ -320,7 +488,7 @@ fn check_header(identity: &RunIdentity, i: u64, header: &TraceHeader) -> Result<
             header.run
         ));
     }
-    let [ex, ey] = planned_mm(&identity.plan(i));
+    let [ex, ey] = planned_mm(plan);
     if header.ex_mm != ex || header.ey_mm != ey {
         return Err(format!(
             "misalignment ({}, {}) mm, but episode {i} of this run is at ({ex}, {ey}) mm: \
@@ -408,6 +576,7 @@ mod tests {
             config_units: "SI".into(),
             config: TestBedConfig::default(),
             cell: None,
+            active: None,
         };
         let l = ["there", "here"];
         assert_eq!(a.difference(&a.clone(), l), None);
@@ -429,5 +598,24 @@ mod tests {
         assert_eq!(a.hash().len(), 16);
         assert_ne!(a.hash(), b.hash());
         assert_ne!(a.hash(), c.hash());
+        // An active collection is another run; a random one's run.json has no `active` field.
+        let mut e = a.clone();
+        e.active = Some(ActiveSpec {
+            batch: 25,
+            pool: 2000,
+            restarts: 1,
+        });
+        assert_ne!(a.hash(), e.hash());
+        assert!(
+            a.difference(&e, l)
+                .unwrap()
+                .starts_with("the choice of misalignments (random there, active")
+        );
+        assert!(!serde_json::to_string(&a).unwrap().contains("active"));
+        // The chosen misalignment replaces the drawn one; the sensor's stream stays the episode's.
+        let (drawn, chosen) = (e.plan(3), e.plan_at(3, [1.5, -2.0]));
+        assert_eq!(drawn.sensor_seed, chosen.sensor_seed);
+        let [x, y] = planned_mm(&chosen);
+        assert!((x - 1.5).abs() < 1e-12 && (y + 2.0).abs() < 1e-12);
     }
 }

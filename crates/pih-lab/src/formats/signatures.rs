@@ -122,6 +122,31 @@ pub fn read_training(dir: &Path, set: FeatureSet) -> Result<TrainingData, LabErr
     parse(&path, &text, set)
 }
 
+/// As [`read_training`], from the first `rows` rows of the table only (its first `rows`
+/// episodes, for a collection's table): what a collection of that many episodes would have
+/// trained on.
+pub fn read_training_first(
+    dir: &Path,
+    set: FeatureSet,
+    rows: usize,
+) -> Result<TrainingData, LabError> {
+    let path = dir.join(FILE);
+    let text = std::fs::read(&path).map_err(|e| {
+        LabError::input(
+            &path,
+            format!("cannot read: {e} (a collection folder written by `pih collect` is needed)"),
+        )
+    })?;
+    // The header line and `rows` lines after it (no field of the table holds a newline).
+    let end = text
+        .iter()
+        .enumerate()
+        .filter(|(_, b)| **b == b'\n')
+        .nth(rows)
+        .map_or(text.len(), |(i, _)| i + 1);
+    parse(&path, &text[..end], set)
+}
+
 fn parse(path: &Path, text: &[u8], set: FeatureSet) -> Result<TrainingData, LabError> {
     let bad = |line: u64, message: String| LabError::input(path, format!("line {line}: {message}"));
     let mut reader = csv::ReaderBuilder::new()
@@ -274,6 +299,18 @@ episode,ex_mm,ey_mm,fx_n,fy_n,fz_n,mx_nm,my_nm,mz_nm,t_converged_s,inserted,conv
         let close = |a: &[f64], b: [f64; 2]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-15);
         assert!(close(&d.ex_m, [-0.5e-3, 2.1e-3]), "{:?}", d.ex_m);
         assert!(close(&d.ey_m, [-2.5e-3, -2.6e-3]), "{:?}", d.ey_m);
+    }
+
+    #[test]
+    fn the_first_rows_of_a_table_read_as_a_shorter_collection() {
+        let dir = std::env::temp_dir().join(format!("pih-first-rows-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join(FILE), TABLE).unwrap();
+        let first = |n| read_training_first(&dir, FeatureSet::Reduced, n).unwrap();
+        assert_eq!((first(1).counts.rows, first(1).counts.used), (1, 1));
+        assert_eq!((first(3).counts.rows, first(3).counts.used), (3, 2));
+        assert_eq!(first(99).counts, first(5).counts);
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

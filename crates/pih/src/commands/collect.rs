@@ -2,8 +2,9 @@
 //! of a sharded one.
 
 use pih_core::Validate;
+use pih_lab::active::{ActiveSpec, collect_active};
 use pih_lab::collect::{CollectParams, CollectReport, collect_on};
-use pih_lab::formats::folder::{EPISODES_DIR, META_FILE, SIGNATURES_FILE};
+use pih_lab::formats::folder::{ACTIVE_FILE, EPISODES_DIR, META_FILE, SIGNATURES_FILE};
 use pih_lab::merge::merge;
 
 use crate::cli::{CollectArgs, MergeArgs};
@@ -22,6 +23,22 @@ pub fn run(args: &CollectArgs) -> Result<String, CliError> {
         .as_deref()
         .map(|s| input::shard(s, args.episodes))
         .transpose()?;
+    if args.active {
+        if let Some(s) = &args.shard {
+            return Err(CliError::usage(
+                "--shard",
+                s,
+                "left out with --active: each batch is chosen from all the episodes before it",
+            ));
+        }
+        if let Some(r) = &args.cell.robot {
+            return Err(CliError::usage(
+                "--robot",
+                r,
+                "left out with --active: an active collection runs on the simulation",
+            ));
+        }
+    }
     let params = CollectParams {
         config,
         controller: args.controller,
@@ -34,6 +51,24 @@ pub fn run(args: &CollectArgs) -> Result<String, CliError> {
         threads: args.threads.map(|t| t as usize),
     }
     .check()?;
+    if args.active {
+        let spec = ActiveSpec {
+            batch: args.batch,
+            pool: args.pool,
+            restarts: args.active_restarts,
+        }
+        .check()?;
+        let r = collect_active(&params, &spec, &args.out, &Bars)?;
+        return Ok(format!(
+            "{}active: {} batches of {} ({} chosen now, {:.2} s choosing), misalignments in {}\n",
+            summary(&r.collect),
+            r.batches,
+            spec.batch,
+            r.chosen,
+            r.choose_time_s,
+            args.out.join(ACTIVE_FILE).display(),
+        ));
+    }
     let report = collect_on(&params, &cell, &args.out, &Bars)?;
     Ok(summary(&report))
 }

@@ -6,6 +6,7 @@ pub mod cell;
 pub mod collect;
 pub mod config;
 pub mod convergence;
+pub mod curve;
 pub mod insert;
 pub mod learn;
 pub mod predict;
