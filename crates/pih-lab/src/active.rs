@@ -12,17 +12,21 @@
 //! 3. a GP classifier on (ex, ey) of whether an episode gave a settled signature at all (a peg
 //!    that goes in, near the hole's axis, gives none; such an episode teaches nothing);
 //! 4. a fresh seeded **pool** of candidate misalignments (uniform in the collection's range) is
-//!    scored. For candidate c with predicted signature ŝ(c), the inverse models' expected
-//!    squared error is (μ(ŝ) − c)² + σ²(ŝ) over both axes (mm²), and their chance of the wrong
-//!    sign is P(sign ≠ sign(c) | ŝ) over both axes; the score is the sum of the two, each divided
-//!    by its mean over the pool, times P(settled | c). Both parts are known because c is: the
-//!    score asks where the current models would get a new attempt wrong, not only where they
-//!    are unsure;
-//! 5. the batch is picked greedily by score, skipping a candidate closer than
-//!    d = 0.5·√(area / (n + B)) to an episode already run or already picked (n episodes so far,
-//!    B the batch), halving d until the batch is full. Without it a batch would pile up at one
-//!    maximum of the score; with it the batch spreads over the uncertain regions and runs in
-//!    parallel like any collection's episodes.
+//!    scored. For candidate c with predicted signature ŝ(c), three parts, each divided by its
+//!    mean over the pool: the inverse regressors' expected squared error (μ(ŝ) − c)² + σ²(ŝ)
+//!    over both axes (mm²); the classifiers' chance of the wrong sign, P(sign ≠ sign(c) | ŝ),
+//!    over both axes; and the surrogate's own predictive variance, each component over its
+//!    spread in the episodes (where the signature itself is unknown). The first two are known
+//!    because c is: they ask where the current models would get a new attempt wrong, not only
+//!    where they are unsure. The score is their mean (1 on average over the pool);
+//! 5. the batch is picked one candidate at a time, each time the one with the largest
+//!    √min(score, 4) · P(settled | c) × the distance to the nearest episode already run or
+//!    already picked. With equal scores this is the farthest-point (maximin) design, which
+//!    fills the range more evenly than random draws; the score moves points towards where the
+//!    models are unsure; the cap and the root keep the few attempts no model here learns (a peg
+//!    caught on the chamfer just outside the insertion disk) from taking every batch, and the
+//!    distance keeps a batch from piling up at one place, so that it runs in parallel like any
+//!    collection's episodes.
 //!
 //! The first batch, and any batch before the models can be fitted (fewer than 8 settled
 //! episodes or one sign only), takes the episodes' own random draws, as a random collection
@@ -66,9 +70,8 @@ pub const DEFAULT_POOL: u64 = 2000;
 pub const DEFAULT_RESTARTS: u64 = 1;
 /// Fewest settled episodes the acquisition fits its models on; before that, random draws.
 pub const MIN_SETTLED: usize = 8;
-/// The diversity radius, as a fraction of the spacing of n + B points spread evenly over the
-/// range.
-pub const DIVERSITY: f64 = 0.5;
+/// Largest score a candidate's weight counts (the pool's mean score is 1).
+pub const MAX_SCORE: f64 = 4.0;
 
 /// Keeps the candidate pools' random streams apart from the episodes'.
 const POOL_SALT: u64 = 0x4143_5449_5645; // "ACTIVE"
@@ -254,7 +257,11 @@ fn choose(
     let ex_m: Vec<f64> = used.iter().map(|h| h.ex_mm * 1e-3).collect();
     let ey_m: Vec<f64> = used.iter().map(|h| h.ey_mm * 1e-3).collect();
     let p = train::model_params(FeatureSet::Full, Scaling::Standard, seed, spec.restarts);
-    let inverse = p.check().map_err(fail)?.fit(&x, &ex_m, &ey_m).map_err(fail)?;
+    let inverse = p
+        .check()
+        .map_err(fail)?
+        .fit(&x, &ex_m, &ey_m)
+        .map_err(fail)?;
 
     // The forward surrogate: misalignment (mm) → each wrench component.
     let e_used: Vec<[f64; 2]> = used.iter().map(|h| [h.ex_mm, h.ey_mm]).collect();
@@ -305,13 +312,13 @@ fn choose(
         })
         .collect();
     let c = Matrix::from_rows(&pool).map_err(fail)?;
-    let columns = forward
+    let forecast = forward
         .par_iter()
-        .map(|m| m.predict_mean(&c))
+        .map(|m| m.predict(&c))
         .collect::<Result<Vec<_>, _>>()
         .map_err(fail)?;
     let s: Vec<[f64; 6]> = (0..pool.len())
-        .map(|i| std::array::from_fn(|j| columns[j][i]))
+        .map(|i| std::array::from_fn(|j| forecast[j].mean[i]))
         .collect();
     let predicted = inverse
         .predict(&Matrix::from_rows(&s).map_err(fail)?)
@@ -320,14 +327,27 @@ fn choose(
         None => vec![1.0; pool.len()],
         Some(m) => m.predict_proba(&c).map_err(fail)?,
     };
-    let (mut reg, mut cls) = (Vec::with_capacity(pool.len()), Vec::with_capacity(pool.len()));
-    for (e, q) in pool.iter().zip(&predicted) {
+    // The spread of each wrench component over the episodes: the forecast's uncertainty in
+    // those units.
+    let spread: Vec<f64> = (0..6)
+        .map(|j| {
+            let m = rows.iter().map(|r| r[j]).sum::<f64>() / rows.len() as f64;
+            let v = rows.iter().map(|r| (r[j] - m).powi(2)).sum::<f64>() / rows.len() as f64;
+            v.max(1e-12)
+        })
+        .collect();
+    let (mut reg, mut cls, mut fwd) = (
+        Vec::with_capacity(pool.len()),
+        Vec::with_capacity(pool.len()),
+        Vec::with_capacity(pool.len()),
+    );
+    for (i, (e, q)) in pool.iter().zip(&predicted).enumerate() {
         let mut r = 0.0;
         let mut w = 0.0;
-        for a in 0..2 {
+        for (a, &ea) in e.iter().enumerate() {
             let (mu, sd) = (q.mean_m[a] * 1e3, q.std_m[a] * 1e3);
-            r += (mu - e[a]).powi(2) + sd * sd;
-            w += if e[a] > 0.0 {
+            r += (mu - ea).powi(2) + sd * sd;
+            w += if ea > 0.0 {
                 1.0 - q.p_positive[a]
             } else {
                 q.p_positive[a]
@@ -335,26 +355,28 @@ fn choose(
         }
         reg.push(r);
         cls.push(w);
+        fwd.push(
+            (0..6)
+                .map(|j| forecast[j].latent_variance[i] / spread[j])
+                .sum::<f64>(),
+        );
     }
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
-    let (mr, mc) = (mean(&reg), mean(&cls));
+    let (mr, mc, mf) = (mean(&reg), mean(&cls), mean(&fwd));
     let part = |v: f64, m: f64| if m > 0.0 && m.is_finite() { v / m } else { 0.0 };
     let score: Vec<f64> = (0..pool.len())
         .map(|i| {
-            let v = (part(reg[i], mr) + part(cls[i], mc)) * p_useful[i];
-            if v.is_finite() { v } else { f64::NEG_INFINITY }
+            let v = (part(reg[i], mr) + part(cls[i], mc) + part(fwd[i], mf)) / 3.0;
+            if v.is_finite() { v } else { 0.0 }
         })
         .collect();
-
-    let area = 4.0 * rx * ry;
-    let spacing = (area / (done.len() as f64 + spec.batch as f64)).sqrt();
-    let picked = pick(
-        &pool,
-        &score,
-        &e_done,
-        (range.end - range.start) as usize,
-        DIVERSITY * spacing,
-    );
+    // The weight of a candidate: its score (mean 1 over the pool), capped so that a few
+    // candidates the models cannot learn (a peg caught on the chamfer) do not take every batch,
+    // square-rooted to temper it against the distance, times its chance of a settled signature.
+    let weight: Vec<f64> = (0..pool.len())
+        .map(|i| score[i].min(MAX_SCORE).sqrt() * p_useful[i])
+        .collect();
+    let picked = pick(&pool, &weight, &e_done, (range.end - range.start) as usize);
     Ok(picked
         .into_iter()
         .zip(range)
@@ -368,41 +390,49 @@ fn choose(
         .collect())
 }
 
-/// Indices of `count` candidates of `pool` picked greedily by `score` (highest first, ties by
-/// index), each at least `radius` (mm) from the points `existing` and from those picked before
-/// it; the radius is halved whenever a pass over the pool ends short.
-fn pick(
-    pool: &[[f64; 2]],
-    score: &[f64],
-    existing: &[[f64; 2]],
-    count: usize,
-    radius: f64,
-) -> Vec<usize> {
-    let mut order: Vec<usize> = (0..pool.len()).collect();
-    order.sort_by(|&a, &b| score[b].total_cmp(&score[a]).then(a.cmp(&b)));
-    let mut picked: Vec<usize> = Vec::with_capacity(count);
-    let mut taken = vec![false; pool.len()];
-    let mut r = radius;
+/// Indices of `count` candidates of `pool`, picked one at a time: each time the one with the
+/// largest `weight` × distance to the nearest of the points `existing` and those picked before
+/// it (ties by index). With equal weights this is the farthest-point (maximin) design, which
+/// fills the range more evenly than random draws; the weights move the points towards where
+/// the models are unsure, and the distance keeps a batch from piling up at one place.
+fn pick(pool: &[[f64; 2]], weight: &[f64], existing: &[[f64; 2]], count: usize) -> Vec<usize> {
     let d2 = |a: &[f64; 2], b: &[f64; 2]| (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2);
+    let mut nearest: Vec<f64> = pool
+        .iter()
+        .map(|c| {
+            existing
+                .iter()
+                .map(|e| d2(e, c))
+                .fold(f64::INFINITY, f64::min)
+        })
+        .collect();
+    let mut picked: Vec<usize> = Vec::with_capacity(count);
     while picked.len() < count.min(pool.len()) {
-        for &j in &order {
-            if picked.len() == count {
-                break;
+        let value = |j: usize| {
+            let d = nearest[j].sqrt();
+            // Nothing to keep a distance from yet: the weight alone.
+            let d = if d.is_finite() { d } else { 1.0 };
+            let v = weight[j] * d;
+            if picked.contains(&j) || !v.is_finite() {
+                f64::NEG_INFINITY
+            } else {
+                v
             }
-            if taken[j] {
-                continue;
-            }
-            let c = &pool[j];
-            let far = existing.iter().all(|e| d2(e, c) >= r * r)
-                && picked.iter().all(|&p| d2(&pool[p], c) >= r * r);
-            if far {
-                picked.push(j);
-                taken[j] = true;
-            }
-        }
-        r *= 0.5;
-        if r < 1e-9 {
-            r = 0.0;
+        };
+        let best = (0..pool.len())
+            .map(|j| (j, value(j)))
+            .fold((usize::MAX, f64::NEG_INFINITY), |b, (j, v)| {
+                if v > b.1 || b.0 == usize::MAX {
+                    (j, v)
+                } else {
+                    b
+                }
+            })
+            .0;
+        picked.push(best);
+        let c = pool[best];
+        for (j, n) in nearest.iter_mut().enumerate() {
+            *n = n.min(d2(&pool[j], &c));
         }
     }
     picked
@@ -413,15 +443,20 @@ mod tests {
     use super::*;
 
     #[test]
-    fn picks_by_score_keep_their_distance_and_fill_the_batch() {
+    fn picks_weigh_the_score_against_the_distance() {
         let pool = [[0.0, 0.0], [0.1, 0.0], [2.0, 0.0], [0.0, 2.0], [1.0, 1.0]];
-        let score = [5.0, 4.0, 1.0, 2.0, 0.5];
-        // Radius 1: the second best is too close to the best, then the others by score.
-        assert_eq!(pick(&pool, &score, &[], 3, 1.0), vec![0, 3, 2]);
-        // An episode already at the best candidate pushes the choice away.
-        assert_eq!(pick(&pool, &score, &[[0.0, 0.0]], 1, 1.0), vec![3]);
-        // More than the radius allows: it shrinks until the batch is full.
-        assert_eq!(pick(&pool, &score, &[], 5, 10.0).len(), 5);
+        let weight = [5.0, 4.0, 1.0, 2.0, 0.5];
+        // The heaviest first; then the next one far enough: the second heaviest sits next to
+        // the first (4 × 0.1), the third heaviest 2 away (2 × 2).
+        assert_eq!(pick(&pool, &weight, &[], 2), vec![0, 3]);
+        // An episode already at the heaviest candidate pushes the choice away.
+        assert_eq!(pick(&pool, &weight, &[[0.0, 0.0]], 1), vec![3]);
+        // Equal weights: the farthest point from what is there.
+        assert_eq!(pick(&pool, &[1.0; 5], &[[0.0, 0.0]], 1), vec![2]);
+        // Every candidate once.
+        let mut all = pick(&pool, &weight, &[], 9);
+        all.sort_unstable();
+        assert_eq!(all, vec![0, 1, 2, 3, 4]);
     }
 
     #[test]

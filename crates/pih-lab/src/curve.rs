@@ -192,7 +192,11 @@ pub fn learning_curve(
     let stages = progress.task(TaskKind::Stages, Some(3), 0);
     stages.message("held-out collection");
     let heldout_dir = out.join("heldout");
-    collect(&collection(p.heldout_seed, p.heldout)?, &heldout_dir, progress)?;
+    collect(
+        &collection(p.heldout_seed, p.heldout)?,
+        &heldout_dir,
+        progress,
+    )?;
     stages.advance(1);
     stages.message("random collection");
     let random_dir = out.join("random");
@@ -331,7 +335,11 @@ fn write(out: &Path, report: &CurveReport) -> Result<Vec<PathBuf>, LabError> {
     ])
     .map_err(fail)?;
     for q in &report.points {
-        let f = |g: fn(&Scores) -> f64| q.scores.as_ref().map_or(String::new(), |s| format!("{:.6}", g(s)));
+        let f = |g: fn(&Scores) -> f64| {
+            q.scores
+                .as_ref()
+                .map_or(String::new(), |s| format!("{:.6}", g(s)))
+        };
         w.write_record([
             q.collection.to_string(),
             q.episodes.to_string(),
@@ -350,7 +358,10 @@ fn write(out: &Path, report: &CurveReport) -> Result<Vec<PathBuf>, LabError> {
         .map_err(|e| LabError::failed(CURVE_CSV, e.error()))?;
     let csv = out.join(CURVE_CSV);
     files::write_bytes(&csv, &bytes)?;
-    let (png, svg) = (out.join("learning_curve.png"), out.join("learning_curve.svg"));
+    let (png, svg) = (
+        out.join("learning_curve.png"),
+        out.join("learning_curve.svg"),
+    );
     save_figure(&LearningCurveFigure { report }, &png, &svg)?;
     Ok(vec![json, csv, png, svg])
 }

@@ -360,14 +360,22 @@ pub struct LearningCurveArgs {
 
     /// Sizes at which the random collection is scored, increasing; the largest is the
     /// reference the active collection is held against.
-    #[arg(long, value_name = "N,N,...", value_delimiter = ',',
-          default_value = "25,50,75,100,150,200,400,800,1200")]
+    #[arg(
+        long,
+        value_name = "N,N,...",
+        value_delimiter = ',',
+        default_value = "25,50,75,100,150,200,400,800,1200"
+    )]
     pub random_sizes: Vec<u64>,
 
     /// Sizes at which the active collection is scored, increasing (multiples of --batch are
     /// what an active collection of that length holds).
-    #[arg(long, value_name = "N,N,...", value_delimiter = ',',
-          default_value = "25,50,75,100,150,200,300,400")]
+    #[arg(
+        long,
+        value_name = "N,N,...",
+        value_delimiter = ',',
+        default_value = "25,50,75,100,150,200,300,400"
+    )]
     pub active_sizes: Vec<u64>,
 
     /// Episodes per batch of the active collection.

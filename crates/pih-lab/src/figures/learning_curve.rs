@@ -81,20 +81,21 @@ impl Figure for LearningCurveFigure<'_> {
                         .filter_map(|q| q.scores.map(|s| (q.episodes as f64, f(&s))))
                         .collect();
                     // x: full colour and circles; y: lighter and triangles.
-                    let c: RGBAColor = if axis == 0 { color.to_rgba() } else { color.mix(0.55) };
+                    let c: RGBAColor = if axis == 0 {
+                        color.to_rgba()
+                    } else {
+                        color.mix(0.55)
+                    };
                     let stroke = c.stroke_width(line_width + 1);
                     chart
                         .draw_series(LineSeries::new(pts.clone(), stroke))?
                         .label(format!("{collection}, {axis_name}"))
-                        .legend(move |(x, y)| {
-                            PathElement::new(vec![(x, y), (x + 24, y)], stroke)
-                        });
+                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], stroke));
                     if axis == 0 {
                         chart.draw_series(pts.iter().map(|&p| Circle::new(p, 5, c.filled())))?;
                     } else {
                         chart.draw_series(
-                            pts.iter()
-                                .map(|&p| TriangleMarker::new(p, 6, c.filled())),
+                            pts.iter().map(|&p| TriangleMarker::new(p, 6, c.filled())),
                         )?;
                     }
                 }

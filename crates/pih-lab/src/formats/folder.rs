@@ -328,7 +328,10 @@ impl RunIdentity {
         .or_else(|| {
             let active = |a: &Option<ActiveSpec>| {
                 a.map_or("random".into(), |a| {
-                    format!("active, batch {}, pool {}, restarts {}", a.batch, a.pool, a.restarts)
+                    format!(
+                        "active, batch {}, pool {}, restarts {}",
+                        a.batch, a.pool, a.restarts
+                    )
                 })
             };
             field(

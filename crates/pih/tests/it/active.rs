@@ -48,7 +48,10 @@ fn active_collection_is_the_same_for_any_thread_count_and_resumes() {
     let dir = scratch("determinism");
     let (a, b) = (dir.join("t1"), dir.join("t2"));
     let out = active(&a, 40, &[&SMALL[..], &["--threads", "1"]].concat());
-    assert!(out.contains("active: 4 batches of 10 (4 chosen now"), "{out}");
+    assert!(
+        out.contains("active: 4 batches of 10 (4 chosen now"),
+        "{out}"
+    );
     active(&b, 40, &[&SMALL[..], &["--threads", "2"]].concat());
     for f in ["signatures.csv", "active.json", "run.json"] {
         assert_eq!(read(&a.join(f)), read(&b.join(f)), "{f}");
@@ -56,7 +59,10 @@ fn active_collection_is_the_same_for_any_thread_count_and_resumes() {
     let plan = json(&a.join("active.json"));
     let points = plan["points"].as_array().unwrap();
     assert_eq!(points.len(), 40);
-    assert!(points[..10].iter().all(|p| p["score"].is_null()), "batch 0 is random");
+    assert!(
+        points[..10].iter().all(|p| p["score"].is_null()),
+        "batch 0 is random"
+    );
     assert!(points[10..].iter().all(|p| p["score"].is_number()));
     assert_eq!(json(&a.join("run.json"))["active"]["batch"], 10);
     // The chosen misalignments are the ones run, and inside the range.
@@ -193,7 +199,14 @@ fn learning_curve_writes_its_table_and_figure() {
 fn bad_active_flags_are_one_line_errors() {
     let dir = scratch("bad_flags");
     let out = dir.join("never");
-    let base = ["--controller", "linear", "--episodes", "50", "--out", s(&out)];
+    let base = [
+        "--controller",
+        "linear",
+        "--episodes",
+        "50",
+        "--out",
+        s(&out),
+    ];
     for (extra, needle) in [
         (&["--active", "--shard", "0/2"][..], "--shard"),
         (&["--batch", "10"][..], "--active"),
