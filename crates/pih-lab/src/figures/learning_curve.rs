@@ -67,6 +67,8 @@ impl Figure for LearningCurveFigure<'_> {
                 .configure_mesh()
                 .x_desc("episodes collected (log)")
                 .y_desc(label)
+                .x_labels(6)
+                .max_light_lines(1)
                 .x_label_formatter(&|v: &f64| format!("{v:.0}"))
                 .label_style((FONT, 18))
                 .axis_desc_style((FONT, 20))

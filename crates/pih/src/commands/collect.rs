@@ -15,14 +15,6 @@ use crate::progress::Bars;
 /// Runs `pih collect`; returns the text for standard output.
 pub fn run(args: &CollectArgs) -> Result<String, CliError> {
     // Every input is checked before anything is written.
-    let (config, cell) = crate::input::load_config_and_cell(&args.config)?;
-    let cell = input::cell_choice(&cell, &args.cell)?;
-    let range_mm = input::range_mm(&args.range_mm)?;
-    let shard = args
-        .shard
-        .as_deref()
-        .map(|s| input::shard(s, args.episodes))
-        .transpose()?;
     if args.active {
         if let Some(s) = &args.shard {
             return Err(CliError::usage(
@@ -39,6 +31,14 @@ pub fn run(args: &CollectArgs) -> Result<String, CliError> {
             ));
         }
     }
+    let (config, cell) = crate::input::load_config_and_cell(&args.config)?;
+    let cell = input::cell_choice(&cell, &args.cell)?;
+    let range_mm = input::range_mm(&args.range_mm)?;
+    let shard = args
+        .shard
+        .as_deref()
+        .map(|s| input::shard(s, args.episodes))
+        .transpose()?;
     let params = CollectParams {
         config,
         controller: args.controller,

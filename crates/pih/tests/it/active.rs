@@ -68,7 +68,9 @@ fn active_collection_is_the_same_for_any_thread_count_and_resumes() {
     // The chosen misalignments are the ones run, and inside the range.
     let e = misalignments(&a);
     for (p, e) in points.iter().zip(&e) {
-        assert_eq!(p["ex_mm"].as_f64().unwrap(), e[0]);
+        // The table rounds to six decimals.
+        assert!((p["ex_mm"].as_f64().unwrap() - e[0]).abs() <= 5e-7);
+        assert!((p["ey_mm"].as_f64().unwrap() - e[1]).abs() <= 5e-7);
         assert!(e[0].abs() <= 3.0 && e[1].abs() <= 3.0);
     }
 
@@ -209,6 +211,16 @@ fn bad_active_flags_are_one_line_errors() {
     ];
     for (extra, needle) in [
         (&["--active", "--shard", "0/2"][..], "--shard"),
+        (
+            &[
+                "--active",
+                "--robot",
+                "melfa://127.0.0.1",
+                "--ft",
+                "netft://127.0.0.1",
+            ][..],
+            "--robot",
+        ),
         (&["--batch", "10"][..], "--active"),
         (&["--active", "--batch", "1"][..], "batch"),
         (&["--active", "--pool", "5"][..], "pool"),
