@@ -8,6 +8,7 @@ pub mod convergence;
 pub mod envelope;
 pub mod force;
 pub mod importance;
+pub mod learning_curve;
 pub mod paths;
 pub mod reliability;
 pub mod shift;

@@ -2,8 +2,9 @@
 //! of a sharded one.
 
 use pih_core::Validate;
+use pih_lab::active::{ActiveSpec, collect_active};
 use pih_lab::collect::{CollectParams, CollectReport, collect_on};
-use pih_lab::formats::folder::{EPISODES_DIR, META_FILE, SIGNATURES_FILE};
+use pih_lab::formats::folder::{ACTIVE_FILE, EPISODES_DIR, META_FILE, SIGNATURES_FILE};
 use pih_lab::merge::merge;
 
 use crate::cli::{CollectArgs, MergeArgs};
@@ -14,6 +15,22 @@ use crate::progress::Bars;
 /// Runs `pih collect`; returns the text for standard output.
 pub fn run(args: &CollectArgs) -> Result<String, CliError> {
     // Every input is checked before anything is written.
+    if args.active {
+        if let Some(s) = &args.shard {
+            return Err(CliError::usage(
+                "--shard",
+                s,
+                "left out with --active: each batch is chosen from all the episodes before it",
+            ));
+        }
+        if let Some(r) = &args.cell.robot {
+            return Err(CliError::usage(
+                "--robot",
+                r,
+                "left out with --active: an active collection runs on the simulation",
+            ));
+        }
+    }
     let (config, cell) = crate::input::load_config_and_cell(&args.config)?;
     let cell = input::cell_choice(&cell, &args.cell)?;
     let range_mm = input::range_mm(&args.range_mm)?;
@@ -34,6 +51,24 @@ pub fn run(args: &CollectArgs) -> Result<String, CliError> {
         threads: args.threads.map(|t| t as usize),
     }
     .check()?;
+    if args.active {
+        let spec = ActiveSpec {
+            batch: args.batch,
+            pool: args.pool,
+            restarts: args.active_restarts,
+        }
+        .check()?;
+        let r = collect_active(&params, &spec, &args.out, &Bars)?;
+        return Ok(format!(
+            "{}active: {} batches of {} ({} chosen now, {:.2} s choosing), misalignments in {}\n",
+            summary(&r.collect),
+            r.batches,
+            spec.batch,
+            r.chosen,
+            r.choose_time_s,
+            args.out.join(ACTIVE_FILE).display(),
+        ));
+    }
     let report = collect_on(&params, &cell, &args.out, &Bars)?;
     Ok(summary(&report))
 }
