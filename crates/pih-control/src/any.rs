@@ -6,11 +6,12 @@ use serde::{Deserialize, Serialize};
 
 use crate::names::ControllerName;
 use crate::{
-    ControlInput, ControlOutput, Controller, LinearAccommodation, LinearAccommodationParams,
-    NonlinearAccommodation, NonlinearAccommodationParams, StockCompliance, Vector6,
+    BoundedNonlinearAccommodation, BoundedNonlinearParams, ControlInput, ControlOutput, Controller,
+    LinearAccommodation, LinearAccommodationParams, NonlinearAccommodation,
+    NonlinearAccommodationParams, StockCompliance, Vector6,
 };
 
-/// Any of the three controllers, held by value so that a control loop can switch between
+/// Any of the four controllers, held by value so that a control loop can switch between
 /// them without boxing or dynamic dispatch.
 #[derive(Debug, Clone, PartialEq)]
 pub enum AnyController {
@@ -20,6 +21,8 @@ pub enum AnyController {
     Linear(LinearAccommodation),
     /// Nonlinear accommodation, eq. (2).
     Nonlinear(NonlinearAccommodation),
+    /// Bounded nonlinear accommodation (beyond the paper).
+    BoundedNonlinear(BoundedNonlinearAccommodation),
 }
 
 impl AnyController {
@@ -30,6 +33,9 @@ impl AnyController {
             ControllerKind::Stock => StockCompliance::new().into(),
             ControllerKind::Linear(p) => LinearAccommodation::from_checked(p).into(),
             ControllerKind::Nonlinear(p) => NonlinearAccommodation::from_checked(p).into(),
+            ControllerKind::BoundedNonlinear(p) => {
+                BoundedNonlinearAccommodation::from_checked(p).into()
+            }
         }
     }
 
@@ -41,6 +47,9 @@ impl AnyController {
             ControllerName::Nonlinear => {
                 NonlinearAccommodation::from_checked(config.nonlinear).into()
             }
+            ControllerName::BoundedNonlinear => {
+                BoundedNonlinearAccommodation::from_checked(config.bounded_nonlinear).into()
+            }
         }
     }
 
@@ -49,6 +58,7 @@ impl AnyController {
             Self::Stock(c) => c,
             Self::Linear(c) => c,
             Self::Nonlinear(c) => c,
+            Self::BoundedNonlinear(c) => c,
         }
     }
 }
@@ -63,6 +73,7 @@ impl Controller for AnyController {
             Self::Stock(c) => c.reset(initial_command),
             Self::Linear(c) => c.reset(initial_command),
             Self::Nonlinear(c) => c.reset(initial_command),
+            Self::BoundedNonlinear(c) => c.reset(initial_command),
         }
     }
 
@@ -73,6 +84,7 @@ impl Controller for AnyController {
             Self::Stock(c) => c.step(input),
             Self::Linear(c) => c.step(input),
             Self::Nonlinear(c) => c.step(input),
+            Self::BoundedNonlinear(c) => c.step(input),
         }
     }
 
@@ -99,13 +111,19 @@ impl From<NonlinearAccommodation> for AnyController {
     }
 }
 
+impl From<BoundedNonlinearAccommodation> for AnyController {
+    fn from(c: BoundedNonlinearAccommodation) -> Self {
+        Self::BoundedNonlinear(c)
+    }
+}
+
 /// Which controller to run, with its parameters, as written in configuration files:
-/// tagged by `kind` = `"stock"` | `"linear"` | `"nonlinear"`, the parameters beside the
-/// tag and each defaulted when left out.
+/// tagged by `kind` = `"stock"` | `"linear"` | `"nonlinear"` | `"bounded-nonlinear"`, the
+/// parameters beside the tag and each defaulted when left out.
 ///
 /// Defaults to linear accommodation with the paper's parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "lowercase")]
+#[serde(tag = "kind", rename_all = "kebab-case")]
 pub enum ControllerKind {
     /// [`StockCompliance`]; it has no parameters.
     Stock,
@@ -113,6 +131,8 @@ pub enum ControllerKind {
     Linear(LinearAccommodationParams),
     /// [`NonlinearAccommodation`] with these parameters.
     Nonlinear(NonlinearAccommodationParams),
+    /// [`BoundedNonlinearAccommodation`] with these parameters.
+    BoundedNonlinear(BoundedNonlinearParams),
 }
 
 impl Default for ControllerKind {
@@ -139,6 +159,7 @@ impl ControllerKind {
             Self::Stock => ControllerName::Stock,
             Self::Linear(_) => ControllerName::Linear,
             Self::Nonlinear(_) => ControllerName::Nonlinear,
+            Self::BoundedNonlinear(_) => ControllerName::BoundedNonlinear,
         }
     }
 }
@@ -150,6 +171,7 @@ impl Validate for ControllerKind {
             Self::Stock => Ok(()),
             Self::Linear(p) => p.validate(),
             Self::Nonlinear(p) => p.validate(),
+            Self::BoundedNonlinear(p) => p.validate(),
         }
     }
 }
@@ -163,11 +185,15 @@ pub struct ControllersConfig {
     pub linear: LinearAccommodationParams,
     /// Nonlinear accommodation, eq. (2).
     pub nonlinear: NonlinearAccommodationParams,
+    /// Bounded nonlinear accommodation (beyond the paper).
+    pub bounded_nonlinear: BoundedNonlinearParams,
 }
 
 impl Default for ControllersConfig {
     /// The test bed's defaults: γ = 0.35 (the paper) with K_a = 1.1e-6 m/N per cycle on z,
-    /// which settles at about 11.8 N at 2 mm/s; K_a = 10 /N and f_sat = 5 N.
+    /// which settles at about 11.8 N at 2 mm/s; K_a = 10 /N and f_sat = 5 N (eq. 2, whose force
+    /// creeps past f_sat logarithmically); the bounded variant with the same K_a and f_sat and
+    /// f_stop = 5.25 N.
     fn default() -> Self {
         Self {
             linear: LinearAccommodationParams {
@@ -178,6 +204,7 @@ impl Default for ControllersConfig {
                 gain: 10.0,
                 f_sat: 5.0,
             },
+            bounded_nonlinear: BoundedNonlinearParams::default(),
         }
     }
 }
@@ -189,15 +216,19 @@ impl ControllersConfig {
             ControllerName::Stock => ControllerKind::Stock,
             ControllerName::Linear => ControllerKind::Linear(self.linear),
             ControllerName::Nonlinear => ControllerKind::Nonlinear(self.nonlinear),
+            ControllerName::BoundedNonlinear => {
+                ControllerKind::BoundedNonlinear(self.bounded_nonlinear)
+            }
         }
     }
 }
 
 impl Validate for ControllersConfig {
-    /// Checks both controllers' parameters.
+    /// Checks every controller's parameters.
     fn validate(&self) -> Result<(), InvalidParameter> {
         self.linear.validate()?;
-        self.nonlinear.validate()
+        self.nonlinear.validate()?;
+        self.bounded_nonlinear.validate()
     }
 }
 
@@ -206,11 +237,12 @@ mod tests {
     use super::*;
     use crate::StepStatus;
 
-    fn kinds() -> [ControllerKind; 3] {
+    fn kinds() -> [ControllerKind; 4] {
         [
             ControllerKind::Stock,
             ControllerKind::Linear(LinearAccommodationParams::default()),
             ControllerKind::Nonlinear(NonlinearAccommodationParams::default()),
+            ControllerKind::BoundedNonlinear(BoundedNonlinearParams::default()),
         ]
     }
 
@@ -277,6 +309,20 @@ mod tests {
                 f_sat: 8.0
             })
         );
+        let bounded: ControllerKind =
+            toml::from_str("kind = \"bounded-nonlinear\"\nf_stop = 6.0\n").unwrap();
+        assert_eq!(
+            bounded,
+            ControllerKind::BoundedNonlinear(BoundedNonlinearParams {
+                f_stop: 6.0,
+                ..Default::default()
+            })
+        );
+        let below = ControllerKind::BoundedNonlinear(BoundedNonlinearParams {
+            f_stop: 1.0,
+            ..Default::default()
+        });
+        assert_eq!(below.build().unwrap_err().field, "bounded_nonlinear.f_stop");
         let stock: ControllerKind = serde_json::from_str(r#"{"kind":"stock"}"#).unwrap();
         assert_eq!(stock, ControllerKind::Stock);
         assert!(serde_json::from_str::<ControllerKind>(r#"{"kind":"linear","gama":0.3}"#).is_err());

@@ -10,7 +10,11 @@
 //! - Peaks: the model is iterated over the attempt's cycles ([`LoopModel::linear_peak`]: the
 //!   fixed point f* = step (1 − γ)/(γ K_a) and the overshoot on the way to it;
 //!   [`LoopModel::nonlinear_peak`]: f_sat and the slow creep beyond it, since 1 − α never reaches
-//!   0).
+//!   0; [`LoopModel::bounded_nonlinear_peak`]: f_stop, where the bounded variant's schedule
+//!   does reach 0).
+//! - [`bounded_nonlinear_bound`]: the bounded variant's force bound for attempts of any length,
+//!   f_stop + δ̄ + (d + 1) K_s s (derived in [`crate::BoundedNonlinearAccommodation`]'s module).
+//! - [`nonlinear_creep`]: eq. (2)'s logarithmic creep, f_sat + ln(K_a K_s v t)/K_a.
 //! - [`impact_force`]: what the model leaves out, the body's momentum when the peg meets the
 //!   obstacle, stopped by the contact's stiffness.
 //!
@@ -18,6 +22,7 @@
 
 use nalgebra::DMatrix;
 
+use crate::bounded::BoundedNonlinearParams;
 use crate::linear::LinearAccommodationParams;
 use crate::nonlinear::NonlinearAccommodationParams;
 
@@ -54,6 +59,38 @@ pub fn linear_loop_is_stable(gamma: f64, loop_gain: f64, delay: usize) -> bool {
         .complex_eigenvalues()
         .iter()
         .all(|z| z.norm() < 1.0 - 1e-12)
+}
+
+/// The bounded nonlinear controller's force bound along the approach (N), for an attempt of any
+/// length: f_stop + `noise` + (`delay` + 1) K_s `step`, with K_s = `stiffness` (N/m) the spring
+/// pressing the peg on the obstacle, `step` the reference's advance per cycle (m), `delay` the
+/// cycles between a command and the reading that first shows it beyond the one eq. (2) assumes,
+/// and `noise` (N) a bound on the sensor noise's magnitude. The proof is in the module docs of
+/// [`crate::BoundedNonlinearAccommodation`]: the command advances only on a reading below
+/// f_stop, and at most (`delay` + 1) advances of at most `step` each follow the last reading it
+/// acted on.
+pub fn bounded_nonlinear_bound(
+    params: &BoundedNonlinearParams,
+    stiffness: f64,
+    step: f64,
+    delay: usize,
+    noise: f64,
+) -> f64 {
+    params.f_stop + noise + (delay as f64 + 1.0) * stiffness * step
+}
+
+/// Eq. (2)'s force (N) a time `t` (s) after the contact began, against a spring of stiffness
+/// `stiffness` (N/m) with the reference at `speed` (m/s): f_sat + ln(1 + K_a K_s v t)/K_a, the
+/// solution of df/dt = K_s v e^{−K_a (f − f_sat)} from f = f_sat at t = 0 (the 1 keeps it at
+/// f_sat at the contact; after a fraction of a second it is f_sat + ln(K_a K_s v t)/K_a). It
+/// grows without bound.
+pub fn nonlinear_creep(
+    params: &NonlinearAccommodationParams,
+    stiffness: f64,
+    speed: f64,
+    t: f64,
+) -> f64 {
+    params.f_sat + (params.gain * stiffness * speed * t.max(0.0)).ln_1p() / params.gain
 }
 
 /// Largest speed of the body (m/s) at which meeting an obstacle of contact stiffness
@@ -157,6 +194,13 @@ impl LoopModel {
             };
             depth + self.step * advance
         })
+    }
+
+    /// The bounded nonlinear controller's largest force along the approach (N): f_stop, reached
+    /// at the speed the delay allows, and never more than [`bounded_nonlinear_bound`] without
+    /// noise.
+    pub fn bounded_nonlinear_peak(&self, params: &BoundedNonlinearParams) -> f64 {
+        self.peak(|force, depth| depth + self.step * params.advance(force))
     }
 
     /// The stock controller's largest force (N): the reference's advance against the stiffness,
@@ -264,6 +308,63 @@ mod tests {
         let per_decade = 10f64.ln() / params.gain;
         assert!(((b - a) - per_decade).abs() < 0.3 * per_decade, "{a} {b}");
         assert!(((c - b) - per_decade).abs() < 0.3 * per_decade, "{b} {c}");
+    }
+
+    #[test]
+    fn the_bounded_model_stops_at_f_stop_while_eq2_keeps_creeping() {
+        let bounded = BoundedNonlinearParams::default();
+        let eq2 = NonlinearAccommodationParams {
+            gain: bounded.gain,
+            f_sat: bounded.f_sat,
+        };
+        for delay in [0, 2, 22] {
+            let at = |cycles| LoopModel {
+                stiffness: 2000.0,
+                step: 7e-6,
+                delay,
+                cycles,
+            };
+            let bound = bounded_nonlinear_bound(&bounded, 2000.0, 7e-6, delay, 0.0);
+            let (short, long) = (at(10_000), at(1_000_000));
+            let (b_short, b_long) = (
+                short.bounded_nonlinear_peak(&bounded),
+                long.bounded_nonlinear_peak(&bounded),
+            );
+            assert!(b_long <= bound, "delay {delay}: {b_long} > {bound}");
+            assert!(
+                b_long - b_short < 1e-3,
+                "delay {delay}: {b_short} -> {b_long}"
+            );
+            assert!((b_long - bounded.f_stop).abs() < 0.01 + (delay as f64 + 1.0) * 0.014);
+            // Eq. (2) passes the bounded variant's bound and keeps going.
+            let n_long = long.nonlinear_peak(&eq2);
+            assert!(n_long > bound + 0.3, "delay {delay}: {n_long}");
+        }
+    }
+
+    #[test]
+    fn the_creep_formula_follows_the_model() {
+        let params = NonlinearAccommodationParams {
+            gain: 10.0,
+            f_sat: 5.0,
+        };
+        let (k_s, step, dt) = (2000.0, 7e-6, 0.0035);
+        for cycles in [100_000, 1_000_000] {
+            let model = LoopModel {
+                stiffness: k_s,
+                step,
+                delay: 0,
+                cycles,
+            };
+            let predicted = nonlinear_creep(&params, k_s, step / dt, cycles as f64 * dt);
+            let got = model.nonlinear_peak(&params);
+            // The approach from 0 to f_sat takes f_sat/(K_s v) of the time; within 0.02 N.
+            assert!(
+                (got - predicted).abs() < 0.02,
+                "{cycles}: {got} vs {predicted}"
+            );
+        }
+        assert_eq!(nonlinear_creep(&params, k_s, 0.002, 0.0), 5.0);
     }
 
     #[test]

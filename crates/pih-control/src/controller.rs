@@ -72,7 +72,7 @@ impl ControlOutput {
 /// A discrete-time law turning reference increments and measured wrenches into commanded
 /// poses for the robot's stock compliant position controller.
 pub trait Controller: Send {
-    /// Short name: "stock", "linear", "nonlinear".
+    /// Short name: "stock", "linear", "nonlinear", "bounded-nonlinear".
     fn name(&self) -> &'static str;
 
     /// Restart from a commanded pose `x_c[0]` in W (m, rad); clears all internal state.

@@ -9,8 +9,10 @@
 //!   tare, compensation of the wrist sensor ([`Tare`], [`WrenchCompensation`]), one controller
 //!   step and one command per cycle, on a [`Cell`] (the robot's stiffness controller, the plant
 //!   and the sensor: the simulated test bed or a real arm);
-//! - the controllers ([`Controller`]): [`StockCompliance`], [`LinearAccommodation`] (eq. 1) and
-//!   [`NonlinearAccommodation`] (eq. 2); [`AnyController`] and [`ControllerKind`] select one at
+//! - the controllers ([`Controller`]): [`StockCompliance`], [`LinearAccommodation`] (eq. 1),
+//!   [`NonlinearAccommodation`] (eq. 2, whose force creeps logarithmically) and, beyond the
+//!   paper, [`BoundedNonlinearAccommodation`] (eq. 2 with a schedule that stops at f_stop, its
+//!   force bound proved in its docs); [`AnyController`] and [`ControllerKind`] select one at
 //!   run time and from configuration files;
 //! - the force limit ([`ForceLimit`]) that aborts an attempt;
 //! - convergence (criterion 3): online ([`ConvergenceDetector`], [`SignatureWindow`]) and over a
@@ -22,6 +24,7 @@
 //! N, N·m); see `docs/CONVENTIONS.md` for the frames and the wrench sign.
 
 mod any;
+mod bounded;
 pub mod bounds;
 mod cell;
 mod compensation;
@@ -39,6 +42,7 @@ mod stock;
 mod trajectory;
 
 pub use any::{AnyController, ControllerKind, ControllersConfig};
+pub use bounded::{BoundedNonlinearAccommodation, BoundedNonlinearParams};
 pub use cell::{Cell, CellError, Measurement};
 pub use compensation::{STANDARD_GRAVITY, Tare, ToolLoad, WrenchCompensation};
 pub use controller::{ControlInput, ControlOutput, Controller, StepStatus};

@@ -6,9 +6,11 @@
 //! starting 1 mm above the wall. The wrench given to step k is the one produced by the
 //! command of step k-1, as a real sensor would measure it.
 
+use pih_control::bounds::{bounded_nonlinear_bound, nonlinear_creep};
 use pih_control::{
-    ControlInput, Controller, LinearAccommodation, LinearAccommodationParams,
-    NonlinearAccommodation, NonlinearAccommodationParams, StockCompliance, Vector6,
+    BoundedNonlinearAccommodation, BoundedNonlinearParams, ControlInput, Controller,
+    LinearAccommodation, LinearAccommodationParams, NonlinearAccommodation,
+    NonlinearAccommodationParams, StockCompliance, Vector6,
 };
 use pih_core::Validate;
 
@@ -33,6 +35,44 @@ fn run(controller: &mut dyn Controller, stiffness: f64, steps: usize) -> Vec<f64
         forces.push(fz);
     }
     forces
+}
+
+/// Like [`run`], with the reading of step k made by the command of step k − 1 − `delay` plus
+/// `noise(k)` (N), and the reference advancing `descent` (m) per cycle; returns the true force
+/// (N) of each step, without the noise.
+fn run_delayed(
+    controller: &mut dyn Controller,
+    stiffness: f64,
+    descent: f64,
+    steps: usize,
+    delay: usize,
+    mut noise: impl FnMut(usize) -> f64,
+) -> Vec<f64> {
+    controller.reset(Vector6::new(0.0, 0.0, START_HEIGHT, 0.0, 0.0, 0.0));
+    let increment = Vector6::new(0.0, 0.0, -descent, 0.0, 0.0, 0.0);
+    // The heights of the last delay + 1 commands; the oldest makes this step's force.
+    let mut ring = vec![START_HEIGHT; delay + 1];
+    let mut forces = Vec::with_capacity(steps);
+    for k in 0..steps {
+        let fz = stiffness * (-ring[k % ring.len()]).max(0.0);
+        let wrench = Vector6::new(0.0, 0.0, fz + noise(k), 0.0, 0.0, 0.0);
+        let out = controller.step(&ControlInput::new(increment, wrench));
+        let slot = k % ring.len();
+        ring[slot] = out.command[2];
+        forces.push(fz);
+    }
+    forces
+}
+
+/// Uniform noise in [−amplitude, amplitude] (N) from a fixed xorshift stream.
+fn uniform_noise(amplitude: f64) -> impl FnMut(usize) -> f64 {
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    move |_| {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        amplitude * (2.0 * (state >> 11) as f64 / (1u64 << 53) as f64 - 1.0)
+    }
 }
 
 /// Index of the last step whose force differs from the one before by at least `eps`
@@ -162,4 +202,117 @@ fn nonlinear_settles_lower_than_linear() {
     let linear = run(&mut LinearAccommodation::default(), stiffness, 20_000);
     let nonlinear = run(&mut NonlinearAccommodation::default(), stiffness, 20_000);
     assert!(nonlinear.last().unwrap() < linear.last().unwrap());
+}
+
+#[test]
+fn bounded_nonlinear_force_never_exceeds_its_bound() {
+    // The nonlinear test's grid of stiffnesses, gains and f_sat, with stop margins, link delays
+    // and bounded sensor noise: f ≤ f_stop + δ̄ + (d + 1) K_s s at every step.
+    let steps = 40_000;
+    let (mut cases, mut settled) = (0, 0);
+    for stiffness in STIFFNESSES {
+        for gain in [0.25, 1.0, 4.0] {
+            for f_sat in [2.0, 5.0, 20.0] {
+                for margin in [0.1, 0.5, 2.0] {
+                    for delay in [0, 3] {
+                        for noise in [0.0, 0.3] {
+                            let params = BoundedNonlinearParams {
+                                gain,
+                                f_sat,
+                                f_stop: f_sat + margin,
+                            };
+                            let mut c = BoundedNonlinearAccommodation::new(params.check().unwrap());
+                            let forces = run_delayed(
+                                &mut c,
+                                stiffness,
+                                DESCENT,
+                                steps,
+                                delay,
+                                uniform_noise(noise),
+                            );
+                            let case = format!(
+                                "K_s={stiffness} K_a={gain} f_sat={f_sat} f_stop={} d={delay} \
+                                 noise={noise}",
+                                params.f_stop
+                            );
+                            cases += 1;
+                            let bound =
+                                bounded_nonlinear_bound(&params, stiffness, DESCENT, delay, noise);
+                            let peak = forces.iter().copied().fold(0.0, f64::max);
+                            assert!(peak <= bound * (1.0 + 1e-12), "{case}: {peak} > {bound}");
+                            // The loop gain about f_stop, K_a ε K_s s per cycle: small enough
+                            // for the delay, and without noise, the force settles at f_stop.
+                            let g = gain * params.floor() * stiffness * DESCENT;
+                            if noise == 0.0 && g * (2 * delay + 1) as f64 <= 1.0 {
+                                settled += 1;
+                                let end = forces[steps - 1];
+                                assert!(
+                                    (end - params.f_stop).abs() <= 1e-3 * params.f_stop,
+                                    "{case}: ended at {end} N"
+                                );
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    assert_eq!(cases, 324);
+    assert!(settled >= 60, "only {settled} settling cases");
+}
+
+#[test]
+fn over_300_s_eq2_creeps_as_predicted_and_the_bounded_variant_holds() {
+    // The test bed's loop: K_s = 2000 N/m, 2 mm/s at 3.5 ms, 2 cycles of delay, K_a = 10 /N,
+    // f_sat = 5 N, f_stop = 5.25 N; 300 s of contact.
+    let (k_s, dt, speed, delay) = (2000.0, 0.0035, 0.002, 2);
+    let descent = speed * dt;
+    let steps = (300.0 / dt) as usize + (START_HEIGHT / descent) as usize + 10;
+    let bounded = BoundedNonlinearParams::default();
+    let eq2 = NonlinearAccommodationParams {
+        gain: bounded.gain,
+        f_sat: bounded.f_sat,
+    };
+    let contact = (START_HEIGHT / descent) as usize;
+    let at = |forces: &[f64], t: f64| forces[contact + (t / dt) as usize];
+
+    let mut c = NonlinearAccommodation::new(eq2.check().unwrap());
+    let creep = run_delayed(&mut c, k_s, descent, steps, delay, |_| 0.0);
+    for t in [10.0, 30.0, 300.0] {
+        let predicted = nonlinear_creep(&eq2, k_s, speed, t);
+        let got = at(&creep, t);
+        assert!(
+            (got - predicted).abs() < 0.02,
+            "eq. (2) at {t} s: {got} vs {predicted} N"
+        );
+    }
+    // Each decade of time adds ln(10)/K_a.
+    let decade = at(&creep, 300.0) - at(&creep, 30.0);
+    assert!((decade - 10f64.ln() / eq2.gain).abs() < 0.01, "{decade}");
+
+    for noise in [0.0, 0.2] {
+        let bound = bounded_nonlinear_bound(&bounded, k_s, descent, delay, noise);
+        let mut c = BoundedNonlinearAccommodation::new(bounded.check().unwrap());
+        let held = run_delayed(&mut c, k_s, descent, steps, delay, uniform_noise(noise));
+        let peak = held.iter().copied().fold(0.0, f64::max);
+        assert!(peak <= bound, "noise {noise}: peak {peak} N > {bound} N");
+        for t in [10.0, 30.0, 300.0] {
+            let f = at(&held, t);
+            assert!(
+                (f - bounded.f_stop).abs() < 0.02 + noise / 2.0,
+                "{t} s: {f} N"
+            );
+        }
+        // Eq. (2) is past the bound within the attempt and still rising.
+        assert!(at(&creep, 300.0) > bound + 0.4, "{bound}");
+    }
+    // The approach is eq. (2)'s: the same force, to the newton, until f_sat.
+    let mut c = BoundedNonlinearAccommodation::new(bounded.check().unwrap());
+    let held = run_delayed(&mut c, k_s, descent, steps, delay, |_| 0.0);
+    let reach = |f: &[f64], level: f64| f.iter().position(|&x| x >= level).unwrap();
+    assert!(reach(&held, 4.0).abs_diff(reach(&creep, 4.0)) <= 1);
+    // And it settles sooner: within 0.01 N of its final force after a few seconds.
+    let last = held[steps - 1];
+    let settled_at = held.iter().rposition(|&x| (x - last).abs() > 0.01).unwrap();
+    assert!(((settled_at - contact) as f64) * dt < 3.0, "{settled_at}");
 }

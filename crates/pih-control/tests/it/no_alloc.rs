@@ -9,10 +9,10 @@ use std::hint::black_box;
 
 use nalgebra::{UnitQuaternion, Vector3};
 use pih_control::{
-    Cell, CellError, ControlCycle, ControlInput, Controller, ControllerKind, ControllerName,
-    ControllersConfig, ForceLimit, ForceLimitParams, LinearAccommodationParams, Measurement,
-    NonlinearAccommodationParams, SafetyParams, SignatureParams, SignatureWindow, StepStatus,
-    ToolLoad, TrajectoryParams, Vector6,
+    BoundedNonlinearParams, Cell, CellError, ControlCycle, ControlInput, Controller,
+    ControllerKind, ControllerName, ControllersConfig, ForceLimit, ForceLimitParams,
+    LinearAccommodationParams, Measurement, NonlinearAccommodationParams, SafetyParams,
+    SignatureParams, SignatureWindow, StepStatus, ToolLoad, TrajectoryParams, Vector6,
 };
 use pih_core::Validate;
 
@@ -27,6 +27,7 @@ fn ten_thousand_steps_allocate_nothing() {
             gain: [1e-6, 1e-6, 5e-7, 1e-4, 1e-4, 1e-4],
         }),
         ControllerKind::Nonlinear(NonlinearAccommodationParams::default()),
+        ControllerKind::BoundedNonlinear(BoundedNonlinearParams::default()),
     ];
     for kind in kinds {
         let mut controller = kind.build().unwrap();
