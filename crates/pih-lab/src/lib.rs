@@ -3,6 +3,7 @@
 //! arXiv:2204.10447), sections IV-VI:
 //!
 //! - [`simulate`]: one attempt per controller, its trace, summary and force plots (figure 4);
+//!   [`creep`]: a long attempt of eq. (2) and of its bounded variant (beyond the paper);
 //! - [`collect`] and [`merge`]: collections of attempts with random misalignments (V-A), their
 //!   folder ([`formats::folder`]), traces ([`formats::trace`]) and signature tables
 //!   ([`formats::signatures`]);
@@ -22,6 +23,7 @@ pub mod cell;
 pub mod collect;
 pub mod config;
 pub mod convergence;
+pub mod creep;
 pub mod error;
 pub mod figures;
 pub mod formats;

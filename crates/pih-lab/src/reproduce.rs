@@ -336,7 +336,7 @@ fn force_lane(
     let force_comparison = stages.run("figure 4: the three controllers", || {
         let sim = SimulateParams {
             config: *config,
-            controllers: ControllerName::ALL.to_vec(),
+            controllers: ControllerName::PAPER.to_vec(),
             misalignment_mm: [2.0, 1.0],
             seed,
             cell: crate::cell::CellChoice::Simulated,
@@ -366,7 +366,7 @@ fn force_lane(
 
     // Collections and their convergence analysis.
     let mut convergence_summary = BTreeMap::new();
-    for c in Accommodation::ALL {
+    for c in Accommodation::PAPER {
         let name = c.as_str();
         let data = dir.join("collections").join(name);
         stages.run(
@@ -425,7 +425,7 @@ fn force_lane(
     // Models and importances.
     let mut learning = Vec::new();
     let mut importance_summary = BTreeMap::new();
-    for c in Accommodation::ALL {
+    for c in Accommodation::PAPER {
         let name = c.as_str();
         let data = dir.join("collections").join(name);
         stages.run(format!("models and importances, {name}"), || {
@@ -544,7 +544,7 @@ impl Insertion<'_> {
         progress: &dyn Progress,
     ) -> Result<Vec<InsertionRun>, LabError> {
         let mut runs = Vec::new();
-        for controller in Accommodation::ALL {
+        for controller in Accommodation::PAPER {
             for policy in [PolicyKind::Classifier, PolicyKind::Regression] {
                 let run = Insertion {
                     dir,

@@ -196,19 +196,23 @@ fn judge(
             model.linear_peak(&cfg.controllers.linear, cfg.controllers.linear.gain[2])
         }
         ControllerName::Nonlinear => model.nonlinear_peak(&cfg.controllers.nonlinear),
+        ControllerName::BoundedNonlinear => {
+            model.bounded_nonlinear_peak(&cfg.controllers.bounded_nonlinear)
+        }
     };
     let impact = impact_force(draw.speed_m_s, cfg.body.mass, cfg.face_contact_stiffness());
     let noise = NOISE_SIGMAS * cfg.sensor.noise_std[2];
     // The linear controller turns noise into command steps, which the robot's spring and damper
     // pass to the contact; the nonlinear one's step stays within [0, Δx_r] whatever the force,
-    // and the stock one does not listen to the sensor.
+    // as does the bounded one's within [-ε/(1-ε) Δx_r, Δx_r], and the stock one does not listen
+    // to the sensor.
     let kick = match name {
         ControllerName::Linear => {
             let l = &cfg.controllers.linear;
             let step = linear_noise_step(l.gain[2], l.gamma, noise);
             command_step_force(step, k_s, cfg.stiffness.translational_damping[2], dt)
         }
-        ControllerName::Stock | ControllerName::Nonlinear => 0.0,
+        ControllerName::Stock | ControllerName::Nonlinear | ControllerName::BoundedNonlinear => 0.0,
     };
     let ended = outcome
         .safety

@@ -110,9 +110,10 @@ pub struct SweepArgs {
 
 /// Arguments of `pih simulate`.
 #[derive(Debug, Args)]
-#[command(group(ArgGroup::new("which").required(true).args(["controller", "compare"])))]
+#[command(group(ArgGroup::new("which").required(true).args(["controller", "compare", "creep"])))]
 pub struct SimulateArgs {
-    /// Controller to run.
+    /// Controller to run (bounded-nonlinear: eq. (2) with a schedule that stops at f_stop,
+    /// beyond the paper).
     #[arg(long, value_enum, value_name = "NAME")]
     pub controller: Option<ControllerName>,
 
@@ -120,6 +121,18 @@ pub struct SimulateArgs {
     /// and force_compare.png/.svg (F_z in N against t in s). Not on a real cell.
     #[arg(long, conflicts_with = "robot")]
     pub compare: bool,
+
+    /// Run nonlinear (eq. 2) and bounded-nonlinear on the same scenario and seed for
+    /// --duration-s (default 300) and write creep.csv, creep.json and creep.png/.svg: F_z's 1 s
+    /// means against t, eq. (2)'s predicted creep f_sat + ln(1 + K_a K_s v t)/K_a and the
+    /// bounded variant's bound. Not on a real cell.
+    #[arg(long, conflicts_with = "robot")]
+    pub creep: bool,
+
+    /// Length of each attempt after the tare, s, in (0, 3600]: replaces the configuration's
+    /// trajectory.duration (default: the configuration's, 30 s; 300 s with --creep).
+    #[arg(long, value_name = "S")]
+    pub duration_s: Option<f64>,
 
     /// Misalignment e = (ex, ey) at the start, mm: the peg axis' position minus the hole axis'
     /// position in the world's x-y plane; two numbers separated by a comma, each within ±50,

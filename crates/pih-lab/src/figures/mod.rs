@@ -1,9 +1,11 @@
 //! The figures of the experiments, each drawn once as PNG (report, README) and once as SVG
 //! (papers), with plotters and an embedded font: [`force`] (the sensed wrench, figure 4),
 //! [`convergence`] (figures 5-8), [`importance`] (figure 9), [`paths`] (the corrective paths of
-//! insertion trials).
+//! insertion trials), [`creep`] (eq. (2)'s creep against the bounded variant over a long
+//! attempt).
 
 pub mod convergence;
+pub mod creep;
 pub mod envelope;
 pub mod force;
 pub mod importance;
@@ -37,11 +39,13 @@ pub(crate) const AXIS_COLORS: [RGBColor; 3] = [
     RGBColor(0x2c, 0xa0, 0x2c),
 ];
 
-/// Colour of each controller in comparisons; stock in red because its force is the dangerous one.
+/// Colour of each controller in comparisons; stock in red because its force is the dangerous one,
+/// the bounded variant of eq. (2) in purple (matplotlib's fourth).
 pub fn controller_color(name: &str) -> RGBColor {
     match name {
         "stock" => RGBColor(0xd6, 0x27, 0x28),
         "linear" => AXIS_COLORS[0],
+        "bounded-nonlinear" => RGBColor(0x94, 0x67, 0xbd),
         _ => AXIS_COLORS[2],
     }
 }

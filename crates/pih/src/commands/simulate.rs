@@ -4,6 +4,8 @@
 use std::fmt::Write as _;
 
 use pih_control::ControllerName;
+use pih_core::Validate;
+use pih_lab::creep::{CreepParams, CreepReport, creep};
 use pih_lab::simulate::{SimulateParams, SimulatedAttempt, simulate};
 
 use crate::cli::SimulateArgs;
@@ -14,14 +16,37 @@ use crate::input::MisalignmentMm;
 pub fn run(args: &SimulateArgs) -> Result<String, CliError> {
     // Every input is checked before anything is written.
     let m = MisalignmentMm::parse(&args.misalignment_mm)?;
+    if let Some(d) = args.duration_s
+        && !(d.is_finite() && d > 0.0 && d <= 3600.0)
+    {
+        return Err(CliError::usage("--duration-s", d, "in (0, 3600] s"));
+    }
     let (config, cell) = crate::input::load_config_and_cell(&args.config)?;
+    if args.creep {
+        let params = CreepParams {
+            config,
+            misalignment_mm: [m.x, m.y],
+            seed: args.seed,
+            duration_s: args.duration_s.unwrap_or(300.0),
+        };
+        let report = creep(&params, &args.out)?;
+        return Ok(creep_lines(&report));
+    }
+    let config = match args.duration_s {
+        Some(d) => {
+            let mut c = config.into_inner();
+            c.trajectory.duration = d;
+            c.check()?
+        }
+        None => config,
+    };
     let cell = crate::input::cell_choice(&cell, &args.cell)?;
     let params = SimulateParams {
         config,
         cell,
         controllers: match args.controller {
             Some(c) => vec![c],
-            None => ControllerName::ALL.to_vec(),
+            None => ControllerName::PAPER.to_vec(),
         },
         misalignment_mm: [m.x, m.y],
         seed: args.seed,
@@ -35,6 +60,63 @@ pub fn run(args: &SimulateArgs) -> Result<String, CliError> {
         let _ = writeln!(text, "wrote {}, {}", png.display(), svg.display());
     }
     Ok(text)
+}
+
+/// The creep comparison: each controller's force at 10, 30 and 300 s, eq. (2)'s prediction, the
+/// bounded variant's bound and peaks, and the files.
+fn creep_lines(r: &CreepReport) -> String {
+    let mut text = String::new();
+    let fmt = |pts: &[(f64, f64)]| {
+        pts.iter()
+            .map(|(t, f)| format!("{f:.3} N at {t:.0} s"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let _ = writeln!(text, "nonlinear (eq. 2): {}", fmt(&r.nonlinear.at));
+    let _ = writeln!(
+        text,
+        "  predicted f_sat + ln(1 + K_a K_s v t)/K_a: {}",
+        fmt(&r.predicted)
+    );
+    let _ = writeln!(
+        text,
+        "  largest 1 s mean {:.3} N, largest reading {:.3} N",
+        r.nonlinear.peak_mean_n, r.nonlinear.peak_n
+    );
+    let _ = writeln!(text, "bounded-nonlinear: {}", fmt(&r.bounded.at));
+    let b = &r.bound_terms;
+    let _ = writeln!(
+        text,
+        "  bound f_stop + 7σ + (d+1) K_s v dt = {:.3} + {:.3} + {} × {:.4} = {:.3} N; largest 1 s \
+         mean {:.3} N, largest reading {:.3} N",
+        b.f_stop_n,
+        b.noise_n,
+        b.delay + 1,
+        b.step_n,
+        r.bound_n,
+        r.bounded.peak_mean_n,
+        r.bounded.peak_n
+    );
+    match r.nonlinear_passes_bound_s {
+        Some(t) => {
+            let _ = writeln!(text, "nonlinear's 1 s mean passed the bound at {t:.0} s");
+        }
+        None => {
+            let _ = writeln!(
+                text,
+                "nonlinear's 1 s mean stayed under the bound in this attempt"
+            );
+        }
+    }
+    if let Some(t) = r.bounded_passes_bound_s {
+        let _ = writeln!(
+            text,
+            "bounded-nonlinear's 1 s mean passed its bound at {t:.0} s"
+        );
+    }
+    let files: Vec<String> = r.written.iter().map(|p| p.display().to_string()).collect();
+    let _ = writeln!(text, "wrote {}", files.join(", "));
+    text
 }
 
 /// Two lines per attempt: how it ended and what it wrote.
