@@ -12,8 +12,8 @@
 //! f(t) ≈ f_sat + ln(K_a K_s v t) / K_a        (t: time since the contact began)
 //! ```
 //!
-//! a creep of ln(10)/K_a per decade of time, without bound (5.60 N after 10 s, 5.73 N after
-//! 30 s, 5.94 N after 300 s on the default test bed).
+//! a creep of ln(10)/K_a per decade of time, without bound (1 s means on the default test bed,
+//! `pih simulate --creep`: 5.58 N at 10 s, 5.73 N at 30 s, 5.97 N at 300 s, 6.22 N at 3600 s).
 //!
 //! # The schedule
 //!
@@ -28,9 +28,12 @@
 //! it β is a small back-off, never below −ε/(1 − ε). In free space β differs from eq. (2)'s
 //! 1 − α by less than ε e^{−K_a f_sat} / (1 − ε), so the approach is as fast; at the stop its slope is
 //! −K_a ε, so the force settles at f_stop with the time constant e^{K_a (f_stop − f_sat)} /
-//! (K_a K_s v) (0.3 s with the defaults, f_stop = f_sat + 0.25 N: at 5.25 N, below what eq. (2)
-//! reaches after 4 s). Because β changes sign at f_stop, sensor noise makes the force fluctuate
-//! about f_stop instead of ratcheting it upward.
+//! (K_a K_s v) (0.3 s with the defaults, f_stop = f_sat + 0.25 N, K_s = 2000 N/m, v = 2 mm/s),
+//! provided the loop gain about the stop, g = K_a ε K_s s per cycle, is small enough for the
+//! delay (g (2d + 1) ≤ 1 suffices in the tests; 0.011 with the defaults); a larger one chatters,
+//! still under the bound below. Because β changes sign at f_stop, sensor noise makes the force
+//! fluctuate about f_stop instead of ratcheting it upward (on the default test bed it holds
+//! 5.27–5.28 N from 10 s to 3600 s, while eq. (2) creeps from 5.58 to 6.22 N).
 //!
 //! # The bound
 //!

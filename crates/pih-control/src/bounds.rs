@@ -79,11 +79,10 @@ pub fn bounded_nonlinear_bound(
     params.f_stop + noise + (delay as f64 + 1.0) * stiffness * step
 }
 
-/// Eq. (2)'s force (N) a time `t` (s) after the contact began, against a spring of stiffness
+/// Eq. (2)'s force (N) a time `t` (s) after it reached f_sat, against a spring of stiffness
 /// `stiffness` (N/m) with the reference at `speed` (m/s): f_sat + ln(1 + K_a K_s v t)/K_a, the
-/// solution of df/dt = K_s v e^{−K_a (f − f_sat)} from f = f_sat at t = 0 (the 1 keeps it at
-/// f_sat at the contact; after a fraction of a second it is f_sat + ln(K_a K_s v t)/K_a). It
-/// grows without bound.
+/// solution of df/dt = K_s v e^{−K_a (f − f_sat)} from f = f_sat at t = 0 (after a fraction of a
+/// second, f_sat + ln(K_a K_s v t)/K_a). It grows without bound, ln(10)/K_a per decade.
 pub fn nonlinear_creep(
     params: &NonlinearAccommodationParams,
     stiffness: f64,

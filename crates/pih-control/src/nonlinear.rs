@@ -88,7 +88,8 @@ pub fn opposing_force(reference_increment: &Vector6, wrench: &Vector6) -> f64 {
 /// f(t) ≈ f_sat + ln(K_a K_s v t) / K_a     (t: time since the contact began)
 /// ```
 ///
-/// (5.60 N after 10 s, 5.73 N after 30 s and 5.94 N after 300 s on the default test bed). Its
+/// (1 s means on the default test bed, `pih simulate --creep`: 5.58 N at 10 s, 5.73 N at 30 s,
+/// 5.97 N at 300 s, 6.22 N at 3600 s from the start of the attempt). Its
 /// per-cycle change still falls below any ε, which is what the paper's theorem states; a
 /// force bound for attempts of any length needs [`crate::BoundedNonlinearAccommodation`].
 #[derive(Debug, Clone, PartialEq)]

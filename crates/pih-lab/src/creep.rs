@@ -1,6 +1,6 @@
 //! A long attempt of eq. (2) and of its bounded variant on the same scenario and seed (`pih
-//! simulate --creep`): eq. (2)'s force creeps past f_sat as f_sat + ln(1 + K_a K_s v t)/K_a
-//! ([`pih_control::bounds::nonlinear_creep`]), the bounded variant's settles at f_stop and stays
+//! simulate --creep`): eq. (2)'s force creeps past f_sat as f_sat + ln(1 + K_a K_s v t)/K_a, t
+//! from when it reached f_sat ([`pih_control::bounds::nonlinear_creep`]), the bounded variant's settles at f_stop and stays
 //! under its bound f_stop + δ̄ + (d + 1) K_s v dt
 //! ([`pih_control::bounds::bounded_nonlinear_bound`]). Writes `creep.csv` (1 s means of F_z),
 //! `creep.json` (the numbers) and `creep.png/.svg` (the figure).
@@ -41,8 +41,8 @@ pub const REPORT_TIMES_S: [f64; 4] = [10.0, 30.0, 300.0, 3600.0];
 pub struct CreepRun {
     /// Its controller.
     pub controller: ControllerName,
-    /// Mean compensated F_z (N) of each [`WINDOW_S`] window, by the window's end time (s from
-    /// the start of the attempt).
+    /// Mean compensated F_z (N) of each [`WINDOW_S`] window [k W, (k + 1) W) of time from the
+    /// start of the attempt (s), by the window's end time (s).
     pub means: Vec<(f64, f64)>,
     /// Largest single reading of F_z, N (noise included).
     pub peak_n: f64,
@@ -50,6 +50,9 @@ pub struct CreepRun {
     pub peak_mean_n: f64,
     /// When F_z first passed 1 N, s from the start of the attempt: the contact.
     pub contact_s: Option<f64>,
+    /// When F_z first reached f_sat, s from the start of the attempt: where eq. (2)'s creep
+    /// begins.
+    pub f_sat_s: Option<f64>,
     /// (t in s, the window mean ending there in N) at each of [`REPORT_TIMES_S`] the attempt
     /// reached.
     pub at: Vec<(f64, f64)>,
@@ -68,7 +71,8 @@ pub struct CreepReport {
     pub bound_n: f64,
     /// Its terms: f_stop (N), the noise margin 7 σ_z (N), the cycles of delay d, K_s v dt (N).
     pub bound_terms: BoundTerms,
-    /// Eq. (2)'s predicted force at each of [`REPORT_TIMES_S`] (t in s, N), from its contact.
+    /// Eq. (2)'s predicted force at each of [`REPORT_TIMES_S`] (t in s, N), from when its force
+    /// reached f_sat.
     pub predicted: Vec<(f64, f64)>,
     /// When eq. (2)'s 1 s mean first passed the bounded variant's bound, s from the start of
     /// the attempt, if it did.
@@ -94,16 +98,16 @@ pub struct BoundTerms {
 }
 
 impl CreepReport {
-    /// Eq. (2)'s predicted force (N) at `t` (s from the start of the attempt), 0 before its
-    /// contact.
+    /// Eq. (2)'s predicted force (N) at `t` (s from the start of the attempt); NaN before its
+    /// force reached f_sat.
     pub fn predicted_at(&self, cfg: &TestBedConfig, t: f64) -> f64 {
-        predicted(cfg, self.nonlinear.contact_s, t)
+        predicted(cfg, self.nonlinear.f_sat_s, t)
     }
 }
 
-/// Eq. (2)'s force at `t` from a contact at `contact_s`, with the robot's stiffness along z.
-fn predicted(cfg: &TestBedConfig, contact_s: Option<f64>, t: f64) -> f64 {
-    match contact_s {
+/// Eq. (2)'s force at `t` from f_sat at `start` (s), with the robot's stiffness along z.
+fn predicted(cfg: &TestBedConfig, start: Option<f64>, t: f64) -> f64 {
+    match start {
         Some(c) if t >= c => nonlinear_creep(
             &cfg.controllers.nonlinear,
             cfg.stiffness.translational[2],
@@ -143,7 +147,7 @@ pub fn creep(params: &CreepParams, out: &Path) -> Result<CreepReport, LabError> 
     let predicted_pts = REPORT_TIMES_S
         .iter()
         .filter(|&&t| t <= cfg.trajectory.tare_time + params.duration_s)
-        .map(|&t| (t, predicted(&cfg, nonlinear.contact_s, t)))
+        .map(|&t| (t, predicted(&cfg, nonlinear.f_sat_s, t)))
         .collect();
 
     let csv = out.join("creep.csv");
@@ -153,8 +157,13 @@ pub fn creep(params: &CreepParams, out: &Path) -> Result<CreepReport, LabError> 
             "t_s,nonlinear_fz_n,bounded_nonlinear_fz_n,predicted_fz_n,bound_n"
         )?;
         for (a, b) in nonlinear.means.iter().zip(&bounded.means) {
-            let p = predicted(&cfg, nonlinear.contact_s, a.0);
-            writeln!(w, "{},{:.6},{:.6},{:.6},{:.6}", a.0, a.1, b.1, p, bound_n)?;
+            let p = predicted(&cfg, nonlinear.f_sat_s, a.0);
+            let p = if p.is_finite() {
+                format!("{p:.6}")
+            } else {
+                String::new()
+            };
+            writeln!(w, "{:.3},{:.6},{:.6},{p},{:.6}", a.0, a.1, b.1, bound_n)?;
         }
         Ok(())
     })?;
@@ -178,7 +187,7 @@ pub fn creep(params: &CreepParams, out: &Path) -> Result<CreepReport, LabError> 
         .nonlinear
         .means
         .iter()
-        .map(|&(t, _)| (t, predicted(&cfg, report.nonlinear.contact_s, t)))
+        .map(|&(t, _)| (t, predicted(&cfg, report.nonlinear.f_sat_s, t)))
         .filter(|p| p.1.is_finite())
         .collect();
     let figure = figures::creep::CreepFigure {
@@ -207,11 +216,10 @@ fn run(
 ) -> Result<CreepRun, LabError> {
     let mut episode =
         start_episode(cfg, controller(cfg, name), scenario, seed).map_err(SimError::from)?;
-    let per_window = (WINDOW_S / cfg.timing.dt).round().max(1.0) as usize;
-    let (mut sum, mut count) = (0.0, 0usize);
+    let f_sat = cfg.controllers.nonlinear.f_sat;
+    let (mut sum, mut count, mut window) = (0.0, 0usize, 0.0f64);
     let mut means = Vec::new();
-    let (mut peak_n, mut contact_s) = (f64::NEG_INFINITY, None);
-    let mut last_t = 0.0;
+    let (mut peak_n, mut contact_s, mut f_sat_s) = (f64::NEG_INFINITY, None, None);
     while let Some(s) = episode
         .step()
         .map_err(|e| LabError::Sim(SimError::from(e)))?
@@ -221,28 +229,26 @@ fn run(
         if contact_s.is_none() && fz > 1.0 {
             contact_s = Some(s.t);
         }
-        sum += fz;
-        count += 1;
-        last_t = s.t;
-        if count == per_window {
-            means.push((s.t, sum / count as f64));
+        if f_sat_s.is_none() && fz >= f_sat {
+            f_sat_s = Some(s.t);
+        }
+        let w = (s.t / WINDOW_S).floor();
+        if w != window && count > 0 {
+            means.push(((window + 1.0) * WINDOW_S, sum / count as f64));
             (sum, count) = (0.0, 0);
         }
+        window = w;
+        sum += fz;
+        count += 1;
     }
     if count > 0 {
-        means.push((last_t, sum / count as f64));
+        means.push(((window + 1.0) * WINDOW_S, sum / count as f64));
     }
     let peak_mean_n = means.iter().map(|m| m.1).fold(f64::NEG_INFINITY, f64::max);
-    // The window that ends nearest each report time, if the attempt got there.
+    // The window that ends at each report time, if the attempt got there.
     let at = REPORT_TIMES_S
         .iter()
-        .filter_map(|&t| {
-            means
-                .iter()
-                .min_by(|a, b| (a.0 - t).abs().total_cmp(&(b.0 - t).abs()))
-                .filter(|m| (m.0 - t).abs() <= WINDOW_S)
-                .copied()
-        })
+        .filter_map(|&t| means.iter().find(|m| (m.0 - t).abs() < 1e-9).copied())
         .collect();
     Ok(CreepRun {
         controller: name,
@@ -250,6 +256,7 @@ fn run(
         peak_n,
         peak_mean_n,
         contact_s,
+        f_sat_s,
         at,
     })
 }

@@ -278,9 +278,11 @@ fn over_300_s_eq2_creeps_as_predicted_and_the_bounded_variant_holds() {
 
     let mut c = NonlinearAccommodation::new(eq2.check().unwrap());
     let creep = run_delayed(&mut c, k_s, descent, steps, delay, |_| 0.0);
-    for t in [10.0, 30.0, 300.0] {
+    // The prediction runs from where the force reached f_sat.
+    let start = creep.iter().position(|&f| f >= eq2.f_sat).unwrap();
+    for t in [10.0, 30.0, 250.0] {
         let predicted = nonlinear_creep(&eq2, k_s, speed, t);
-        let got = at(&creep, t);
+        let got = creep[start + (t / dt) as usize];
         assert!(
             (got - predicted).abs() < 0.02,
             "eq. (2) at {t} s: {got} vs {predicted} N"

@@ -1,8 +1,11 @@
 //! The convergence theorem of section IV-C on the simulated test bed: under a constant-velocity
 //! reference, the accommodation controllers' contact force settles (|f[k] - f[k-1]| falls below
 //! a small epsilon and stays there), the stock controller's keeps rising, and the linear
-//! controller settles at the force its fixed point predicts.
+//! controller settles at the force its fixed point predicts. Beyond the paper: the bounded
+//! variant of eq. (2) keeps its stated bound over the nonlinear controller's grid, where eq. (2)
+//! itself creeps.
 
+use pih_control::bounds::{bounded_nonlinear_bound, impact_force};
 use pih_control::{ControllerName, Flow, LinearAccommodation};
 use pih_core::Validate;
 use pih_sim::{Scenario, TestBedConfig, controller, start_episode};
@@ -102,6 +105,54 @@ fn nonlinear_accommodation_settles() {
 }
 
 #[test]
+fn bounded_nonlinear_keeps_its_bound_where_eq2_creeps() {
+    // The grid of `nonlinear_accommodation_settles`, each with f_stop = f_sat + 0.25 N and both
+    // controllers on the same attempt.
+    for &(k_s, k_f, k_a, f_sat) in &[
+        (2000.0, 7.0e10, 1.5, 5.0),
+        (1000.0, 2.0e10, 3.0, 8.0),
+        (4000.0, 5.0e11, 1.0, 3.0),
+    ] {
+        let mut cfg = quiet(k_s, k_f);
+        cfg.controllers.nonlinear.gain = k_a;
+        cfg.controllers.nonlinear.f_sat = f_sat;
+        let b = &mut cfg.controllers.bounded_nonlinear;
+        (b.gain, b.f_sat, b.f_stop) = (k_a, f_sat, f_sat + 0.25);
+        let bounded = forces(&cfg, ControllerName::BoundedNonlinear);
+        let creeping = forces(&cfg, ControllerName::Nonlinear);
+        let checked = cfg.clone().check().unwrap();
+        let step = cfg.trajectory.speed * cfg.timing.dt;
+        // The spring model's bound (no noise here) and, what it leaves out, the approach's
+        // impact on the plate, as the force-bound sweep adds it.
+        let bound = bounded_nonlinear_bound(
+            &cfg.controllers.bounded_nonlinear,
+            k_s,
+            step,
+            checked.loop_delay(2),
+            0.0,
+        ) + impact_force(
+            cfg.trajectory.speed,
+            cfg.body.mass,
+            checked.face_contact_stiffness(),
+        );
+        let case = format!("K_s {k_s} K_f {k_f} K_a {k_a} f_sat {f_sat}");
+        let peak = bounded.iter().copied().fold(0.0, f64::max);
+        assert!(peak <= bound, "{case}: peak {peak} N > bound {bound} N");
+        // It settles at f_stop (within the sub-steps' ripple) and stays there ...
+        let (mid, end) = (bounded[bounded.len() / 2], *bounded.last().unwrap());
+        let f_stop = f_sat + 0.25;
+        assert!((end - f_stop).abs() < 0.05, "{case}: ended at {end} N");
+        assert!((end - mid).abs() < 0.01, "{case}: {mid} -> {end} N");
+        // ... while eq. (2) is past f_stop and still rising over the second half.
+        let (c_mid, c_end) = (creeping[creeping.len() / 2], *creeping.last().unwrap());
+        assert!(
+            c_end > f_stop && c_end > c_mid + 0.1 / k_a,
+            "{case}: {c_mid} -> {c_end}"
+        );
+    }
+}
+
+#[test]
 fn stock_controller_force_keeps_rising_until_the_monitor_retracts() {
     let cfg = quiet(2000.0, 7.0e10);
     let f = forces(&cfg, ControllerName::Stock);
@@ -134,7 +185,11 @@ fn controllers_stay_stable_with_longer_link_delays() {
     let mut cfg = quiet(2000.0, 7.0e10);
     cfg.timing.sensor_delay = 4;
     cfg.timing.command_delay = 4;
-    for c in [ControllerName::Linear, ControllerName::Nonlinear] {
+    for c in [
+        ControllerName::Linear,
+        ControllerName::Nonlinear,
+        ControllerName::BoundedNonlinear,
+    ] {
         let f = forces(&cfg, c);
         assert!(
             settles(&f, 2e-3).is_some(),

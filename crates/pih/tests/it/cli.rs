@@ -144,6 +144,54 @@ fn compare_writes_three_runs_and_the_comparison_plot() {
 }
 
 #[test]
+fn creep_compares_eq2_with_the_bounded_variant_over_a_long_attempt() {
+    let dir = scratch(module_path!(), "creep");
+    let out = pih(&[
+        "simulate",
+        "--creep",
+        "--duration-s",
+        "40",
+        "--misalignment-mm",
+        "2,1",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = stdout(&out);
+    assert!(
+        text.contains("bounded-nonlinear") && text.contains("at 30 s"),
+        "{text}"
+    );
+    assert_png(&dir.join("creep.png"));
+    assert_svg(&dir.join("creep.svg"));
+    let r = json(&dir.join("creep.json"));
+    let bound = r["bound_n"].as_f64().unwrap();
+    assert!(r["bounded"]["peak_mean_n"].as_f64().unwrap() < bound, "{r}");
+    assert!(r["bounded_passes_bound_s"].is_null());
+    let rows = fs::read_to_string(dir.join("creep.csv")).unwrap();
+    assert_eq!(rows.lines().count(), 1 + 41, "{rows}");
+    // A single bounded attempt through --controller, with its own duration.
+    let one = scratch(module_path!(), "bounded_one");
+    let s = simulate(&one, "bounded-nonlinear", "2,1");
+    assert_eq!(s["controller"], "bounded-nonlinear");
+    let steady = s["steady_wrench"][2].as_f64().unwrap();
+    assert!((steady - 5.25).abs() < 0.1, "{steady}");
+    let e = input_error(&[
+        "simulate",
+        "--creep",
+        "--duration-s",
+        "0",
+        "--misalignment-mm",
+        "1,1",
+        "--out",
+        "x",
+    ]);
+    assert!(e.contains("--duration-s") && e.contains("3600"), "{e}");
+    fs::remove_dir_all(&dir).unwrap();
+    fs::remove_dir_all(&one).unwrap();
+}
+
+#[test]
 fn bad_misalignment_is_a_one_line_usage_error() {
     let dir = scratch(module_path!(), "bad_misalignment");
     let out_dir = dir.join("never");
