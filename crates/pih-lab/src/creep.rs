@@ -1,7 +1,7 @@
 //! A long attempt of eq. (2) and of its bounded variant on the same scenario and seed (`pih
 //! simulate --creep`): eq. (2)'s force creeps past f_sat as f_sat + ln(1 + K_a K_s v t)/K_a, t
-//! from when it reached f_sat ([`pih_control::bounds::nonlinear_creep`]), the bounded variant's settles at f_stop and stays
-//! under its bound f_stop + δ̄ + (d + 1) K_s v dt
+//! from when it reached f_sat ([`pih_control::bounds::nonlinear_creep`]); the bounded variant's
+//! settles at f_stop and stays under its bound f_stop + δ̄ + (d + 1) K_s v dt
 //! ([`pih_control::bounds::bounded_nonlinear_bound`]). Writes `creep.csv` (1 s means of F_z),
 //! `creep.json` (the numbers) and `creep.png/.svg` (the figure).
 

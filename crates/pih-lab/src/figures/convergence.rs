@@ -17,7 +17,7 @@ use crate::formats::convergence::{Report, Window};
 pub enum Zoom {
     /// The last seconds (the linear controller settles late: its captions zoom on the end).
     Last(f64),
-    /// The first seconds after the motion starts (the nonlinear one settles early).
+    /// The first seconds after the motion starts (the nonlinear one levels off early).
     First(f64),
 }
 
