@@ -120,7 +120,7 @@ fn predicted(cfg: &TestBedConfig, start: Option<f64>, t: f64) -> f64 {
 
 /// Runs both attempts and writes `creep.csv`, `creep.json` and `creep.png/.svg` into `out`.
 pub fn creep(params: &CreepParams, out: &Path) -> Result<CreepReport, LabError> {
-    let mut cfg = params.config.clone().into_inner();
+    let mut cfg = params.config.into_inner();
     cfg.trajectory.duration = params.duration_s;
     let cfg = cfg.check()?;
     let [x, y] = params.misalignment_mm;

@@ -120,7 +120,7 @@ fn bounded_nonlinear_keeps_its_bound_where_eq2_creeps() {
         (b.gain, b.f_sat, b.f_stop) = (k_a, f_sat, f_sat + 0.25);
         let bounded = forces(&cfg, ControllerName::BoundedNonlinear);
         let creeping = forces(&cfg, ControllerName::Nonlinear);
-        let checked = cfg.clone().check().unwrap();
+        let checked = cfg.check().unwrap();
         let step = cfg.trajectory.speed * cfg.timing.dt;
         // The spring model's bound (no noise here) and, what it leaves out, the approach's
         // impact on the plate, as the force-bound sweep adds it.
