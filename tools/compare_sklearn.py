@@ -106,6 +106,58 @@ def stats(a, b):
     return {"max_abs": float(d.max()), "max_rel": float((d / np.maximum(np.abs(b), 1e-12)).max())}
 
 
+def grid(out, Xtr, Xte, E, c_rbf, noise_bounds, seed):
+    """scikit-learn's simple configurations against our default model, on one split."""
+    import numpy as np
+    from sklearn.gaussian_process import GaussianProcessClassifier, GaussianProcessRegressor
+    from sklearn.gaussian_process.kernels import WhiteKernel
+    from sklearn.preprocessing import QuantileTransformer, StandardScaler
+
+    rows = []
+    for kernel in ["iso", "ard"]:
+        ls = 1.0 if kernel == "iso" else np.ones(Xtr.shape[1])
+        for scaling in ["standard", "quantile"]:
+            t0 = time.perf_counter()
+            if scaling == "standard":
+                sc = StandardScaler().fit(Xtr)
+            else:
+                sc = QuantileTransformer(output_distribution="normal",
+                                         n_quantiles=min(1000, len(Xtr))).fit(Xtr)
+            ztr, zte = sc.transform(Xtr), sc.transform(Xte)
+            row = {"kernel": kernel, "scaling": scaling}
+            for axis, (etr, ete) in E.items():
+                c = GaussianProcessClassifier(c_rbf(1.0, ls, False), random_state=seed).fit(ztr, etr > 0)
+                row[f"accuracy_{axis}"] = float(np.mean(c.predict(zte) == (ete > 0)))
+                r = GaussianProcessRegressor(
+                    c_rbf(1.0, ls, False) + WhiteKernel(0.1, noise_bounds),
+                    normalize_y=True, alpha=1e-10, random_state=seed).fit(ztr, etr)
+                row[f"rmse_{axis}_mm"] = float(np.sqrt(np.mean((r.predict(zte) - ete) ** 2)))
+            row["fit_s"] = time.perf_counter() - t0
+            rows.append(row)
+            print(f"sklearn {kernel:3} {scaling:8}: accuracy {row['accuracy_x']:.3f} / {row['accuracy_y']:.3f}, "
+                  f"rmse {row['rmse_x_mm']:.3f} / {row['rmse_y_mm']:.3f} mm ({row['fit_s']:.0f} s)", flush=True)
+    subprocess.check_call(["cargo", "build", "--release", "-q", "-p", "pih-learn", "--example", "default_model"], cwd=ROOT)
+    exe = os.path.join(ROOT, "target", "release", "examples", "default_model")
+    subprocess.check_call([exe, out], cwd=ROOT)
+    with open(os.path.join(out, "rust_default.json")) as f:
+        ours = json.load(f)
+    ours_row = {"kernel": "auto", "scaling": "auto", "accuracy_x": ours["x"]["accuracy"],
+                "accuracy_y": ours["y"]["accuracy"], "rmse_x_mm": ours["x"]["rmse_mm"],
+                "rmse_y_mm": ours["y"]["rmse_mm"], "fit_s": ours["fit_s"], "chosen": ours["chosen"]}
+    print(f"pih default (auto): accuracy {ours_row['accuracy_x']:.3f} / {ours_row['accuracy_y']:.3f}, "
+          f"rmse {ours_row['rmse_x_mm']:.3f} / {ours_row['rmse_y_mm']:.3f} mm ({ours_row['fit_s']:.1f} s)")
+    best_rmse = min(r["rmse_x_mm"] + r["rmse_y_mm"] for r in rows)
+    best_acc = max(r["accuracy_x"] + r["accuracy_y"] for r in rows)
+    ok_rmse = ours_row["rmse_x_mm"] + ours_row["rmse_y_mm"] <= best_rmse * 1.0 + 1e-12
+    ok_acc = ours_row["accuracy_x"] + ours_row["accuracy_y"] >= best_acc - 1e-12
+    print(f"default at least as good as the best scikit-learn configuration: "
+          f"rmse (sum of axes) {'yes' if ok_rmse else 'NO'}, accuracy (sum) {'yes' if ok_acc else 'NO'}")
+    with open(os.path.join(out, "grid.json"), "w") as f:
+        json.dump({"schema_version": 1, "sklearn": rows, "pih_default": ours_row,
+                   "load_average_end": os.getloadavg()[0]}, f, indent=1)
+    return 0 if ok_rmse and ok_acc else 1
+
+
 def main():
     ensure_venv()
     ap = argparse.ArgumentParser(description="Compare pih-learn with scikit-learn.")
@@ -116,12 +168,16 @@ def main():
                          "the fair timing) or its own seeded draws")
     ap.add_argument("--repeat", type=int, default=1,
                     help="timed repetitions of the optimised fits on each side; medians are reported")
+    ap.add_argument("--grid", action="store_true",
+                    help="instead of the agreement checks: scikit-learn's four simple configurations "
+                         "(isotropic or ARD kernel, standard or quantile-normal scaling) against "
+                         "pih train's default model on the same split; writes grid.json")
     ap.add_argument("--signatures", metavar="CSV",
                     help="use a collection's signatures.csv (pih collect) instead of synthetic data: "
                          "the episodes that did not insert and converged")
     args = ap.parse_args()
     tag = "signatures" if args.signatures else "synthetic"
-    OUT = os.path.join(HERE, "out", f"compare-{tag}-{args.kernel}")
+    OUT = os.path.join(HERE, "out", f"compare-{tag}-{'grid' if args.grid else args.kernel}")
     import numpy as np
     import sklearn
     from sklearn.ensemble import RandomForestClassifier
@@ -178,6 +234,9 @@ def main():
         b = "fixed" if fixed else sv_bounds
         lb = "fixed" if fixed else ls_bounds
         return ConstantKernel(sv, b) * RBF(np.array(ls, float) if np.ndim(ls) else float(ls), lb)
+
+    if args.grid:
+        return grid(OUT, Xtr, Xte, E, c_rbf, noise_bounds, seed)
 
     # Fixed hyper-parameters (x axis).
     sc = StandardScaler().fit(Xtr)

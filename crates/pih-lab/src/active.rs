@@ -45,6 +45,7 @@ use pih_core::{InvalidParameter, Valid, Validate};
 use pih_learn::features::FeatureSet;
 use pih_learn::gpc::GpcParams;
 use pih_learn::gpr::GprParams;
+use pih_learn::kernel::KernelKind;
 use pih_learn::scaling::Scaling;
 use pih_learn::search::SearchParams;
 use pih_learn::{LearnError, Matrix};
@@ -256,7 +257,15 @@ fn choose(
     let x = Matrix::from_rows(&rows).map_err(fail)?;
     let ex_m: Vec<f64> = used.iter().map(|h| h.ex_mm * 1e-3).collect();
     let ey_m: Vec<f64> = used.iter().map(|h| h.ey_mm * 1e-3).collect();
-    let p = train::model_params(FeatureSet::Full, Scaling::Standard, seed, spec.restarts);
+    // One length scale per feature, the shape `pih train` picks on such data, so that the
+    // uncertainty the batch is placed by is the final model's kind of uncertainty.
+    let p = train::model_params(
+        FeatureSet::Full,
+        KernelKind::Ard,
+        Scaling::Standard,
+        seed,
+        spec.restarts,
+    );
     let inverse = p
         .check()
         .map_err(fail)?

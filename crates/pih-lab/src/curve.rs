@@ -18,7 +18,6 @@ use pih_control::Accommodation;
 use pih_core::params::ensure;
 use pih_core::{InvalidParameter, Valid, Validate, files};
 use pih_learn::features::FeatureSet;
-use pih_learn::scaling::Scaling;
 use pih_sim::TestBedConfig;
 use serde::Serialize;
 
@@ -29,7 +28,7 @@ use crate::figures::learning_curve::LearningCurveFigure;
 use crate::figures::save_figure;
 use crate::formats::signatures::{self, TrainingData};
 use crate::progress::{Progress, TaskKind};
-use crate::train::{self, Scores};
+use crate::train::{self, KernelChoice, Scores};
 
 /// Layout version of `curve.json`.
 pub const SCHEMA_VERSION: u32 = 1;
@@ -145,10 +144,11 @@ pub struct CurveReport {
     pub heldout_rows: usize,
     /// How the active collection chose.
     pub active: ActiveSpec,
-    /// `pih train`'s features and scaling.
+    /// `pih train`'s features; the kernel and scaling are `pih train`'s default choice
+    /// (`auto`) at every point.
     pub features: FeatureSet,
-    /// Input scaling.
-    pub scaling: Scaling,
+    /// The kernel choice of every fit: `auto`.
+    pub kernel: KernelChoice,
     /// Restarts of the scored fits.
     pub restarts: u64,
     /// Every point, random first, by size.
@@ -218,7 +218,7 @@ pub fn learning_curve(
     drop(stages);
     let collect_time_s = started.elapsed().as_secs_f64();
 
-    let (features, scaling) = (FeatureSet::Full, Scaling::Standard);
+    let features = FeatureSet::Full;
     let heldout = signatures::read_training(&heldout_dir, features)?;
     let test_rows: Vec<usize> = (0..heldout.ex_m.len()).collect();
     let jobs: Vec<(&'static str, &Path, u64)> = p
@@ -269,7 +269,7 @@ pub fn learning_curve(
         heldout_rows: test_rows.len(),
         active: p.active,
         features,
-        scaling,
+        kernel: KernelChoice::Auto,
         restarts: p.restarts,
         points,
         reference_episodes,
@@ -291,17 +291,15 @@ fn point(
     test_rows: &[usize],
 ) -> Result<CurvePoint, LabError> {
     let t = Instant::now();
-    let (features, scaling) = (FeatureSet::Full, Scaling::Standard);
+    let features = FeatureSet::Full;
     let data = signatures::read_training_first(dir, features, n as usize)?;
     let rows = data.ex_m.len();
     let signs = |v: &[f64]| v.iter().any(|&e| e > 0.0) && v.iter().any(|&e| e <= 0.0);
     let scores = if rows >= 2 && signs(&data.ex_m) && signs(&data.ey_m) {
-        let mp = train::model_params(features, scaling, p.seed, p.restarts);
-        let fitted = mp
-            .check()
-            .and_then(|m| m.fit(&data.features, &data.ex_m, &data.ey_m));
-        match fitted {
-            Ok(model) => Some(train::score(&model, heldout, test_rows)?),
+        // As `pih train` fits by default.
+        let fitter = train::Fitter::new(features, KernelChoice::Auto, None, p.seed, p.restarts);
+        match fitter.fit(&data.features, &data.ex_m, &data.ey_m) {
+            Ok((model, _)) => Some(train::score(&model, heldout, test_rows)?),
             Err(_) => None,
         }
     } else {

@@ -9,6 +9,9 @@ use std::time::Instant;
 use pih_core::params::ensure;
 use pih_core::{InvalidParameter, Valid, Validate, files};
 use pih_learn::Matrix;
+use pih_learn::calibration::{self, Coverage, Reliability};
+
+use crate::figures::reliability;
 use pih_learn::features::FeatureSet;
 use pih_learn::kernel::{KernelKind, Rbf};
 use pih_learn::metrics;
@@ -171,6 +174,87 @@ impl Scores {
     }
 }
 
+/// Whether the models' uncertainty means what it says, on held-out rows (for k-fold, every
+/// row once, predicted by the fold's model that did not see it).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Calibration {
+    /// Held-out rows the figures are over.
+    pub n: usize,
+    /// Regressors of ex and ey: how often the central 50/90/95 % intervals of the predictive
+    /// distribution of a new misalignment (latent variance plus the fitted noise variance) held
+    /// the true one.
+    pub coverage: [Vec<Coverage>; 2],
+    /// The same with the latent variance alone (too narrow: the misalignment is not a function
+    /// of the noisy signature; shown for contrast).
+    pub latent_coverage: [Vec<Coverage>; 2],
+    /// Classifiers of sign(ex) and sign(ey): reliability bins (10 equal-width) and the expected
+    /// calibration error.
+    pub reliability: [Reliability; 2],
+    /// Classifiers: Brier score, mean (p − y)².
+    pub brier: [f64; 2],
+}
+
+/// Bins of the classifiers' reliability diagrams.
+pub const RELIABILITY_BINS: usize = 10;
+
+/// Held-out predictions, pooled over folds, that [`Calibration`] is computed from.
+#[derive(Debug, Clone, Default)]
+struct HeldOut {
+    /// Per axis: P(e > 0), true sign.
+    p: [Vec<f64>; 2],
+    sign: [Vec<bool>; 2],
+    /// Per axis: predictive mean, observation std, latent std, truth; m.
+    mean: [Vec<f64>; 2],
+    std: [Vec<f64>; 2],
+    latent_std: [Vec<f64>; 2],
+    truth: [Vec<f64>; 2],
+}
+
+impl HeldOut {
+    fn add(
+        &mut self,
+        model: &MisalignmentModel,
+        data: &TrainingData,
+        rows: &[usize],
+    ) -> Result<(), LearnError> {
+        let x = data.features.select_rows(rows);
+        for (axis, truth) in [&data.ex_m, &data.ey_m].into_iter().enumerate() {
+            let p = model.classifier(axis).predict_proba(&x)?;
+            let r = model.regressor(axis).predict(&x)?;
+            self.p[axis].extend(p);
+            self.sign[axis].extend(rows.iter().map(|&i| truth[i] > 0.0));
+            self.mean[axis].extend(r.mean);
+            self.std[axis].extend(r.variance.iter().map(|v| v.max(0.0).sqrt()));
+            self.latent_std[axis].extend(r.latent_variance.iter().map(|v| v.max(0.0).sqrt()));
+            self.truth[axis].extend(rows.iter().map(|&i| truth[i]));
+        }
+        Ok(())
+    }
+
+    fn calibration(&self) -> Result<Calibration, LearnError> {
+        let axes = |f: &dyn Fn(usize) -> Result<Vec<Coverage>, LearnError>| -> Result<[Vec<Coverage>; 2], LearnError> {
+            Ok([f(0)?, f(1)?])
+        };
+        Ok(Calibration {
+            n: self.truth[0].len(),
+            coverage: axes(&|a| {
+                calibration::standard_coverage(&self.mean[a], &self.std[a], &self.truth[a])
+            })?,
+            latent_coverage: axes(&|a| {
+                calibration::standard_coverage(&self.mean[a], &self.latent_std[a], &self.truth[a])
+            })?,
+            reliability: [
+                calibration::reliability(&self.p[0], &self.sign[0], RELIABILITY_BINS)?,
+                calibration::reliability(&self.p[1], &self.sign[1], RELIABILITY_BINS)?,
+            ],
+            brier: [
+                calibration::brier_score(&self.p[0], &self.sign[0])?,
+                calibration::brier_score(&self.p[1], &self.sign[1])?,
+            ],
+        })
+    }
+}
+
 /// How the rows were divided.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SplitReport {
@@ -239,6 +323,8 @@ pub struct Metrics {
     pub scores: Scores,
     /// Standard deviation of the scores over folds (k-fold only).
     pub scores_std: Option<Scores>,
+    /// Interval coverage and classifier calibration on the held-out rows.
+    pub calibration: Calibration,
     /// Hyper-parameters of the models in model.json: classifier_x, classifier_y, regressor_x,
     /// regressor_y.
     pub hyper_parameters: [Hyper; 4],
@@ -449,6 +535,7 @@ pub fn train(data_dir: &Path, params: &Valid<TrainParams>) -> Result<Trained, La
     let strata = strata(&data);
     let err = learn(&data.path);
     let started = Instant::now();
+    let mut held_out = HeldOut::default();
     let (model, scores, scores_std, split, selection) = match folds {
         None => {
             let split = SplitParams {
@@ -458,6 +545,7 @@ pub fn train(data_dir: &Path, params: &Valid<TrainParams>) -> Result<Trained, La
             .split(&strata)
             .map_err(&err)?;
             let (model, scores, selection) = fit_and_score_with(&data, &fitter, &split)?;
+            held_out.add(&model, &data, &split.test).map_err(&err)?;
             let report = SplitReport {
                 kind: "holdout",
                 test_fraction: Some(test_fraction),
@@ -478,7 +566,9 @@ pub fn train(data_dir: &Path, params: &Valid<TrainParams>) -> Result<Trained, La
             .map_err(&err)?;
             let mut all = Vec::with_capacity(splits.len());
             for s in &splits {
-                all.push(fit_and_score_with(&data, &fitter, s)?.1.as_array());
+                let (m, scores, _) = fit_and_score_with(&data, &fitter, s)?;
+                held_out.add(&m, &data, &s.test).map_err(&err)?;
+                all.push(scores.as_array());
             }
             let n = all.len() as f64;
             let mean: [f64; 6] = std::array::from_fn(|j| all.iter().map(|a| a[j]).sum::<f64>() / n);
@@ -507,6 +597,7 @@ pub fn train(data_dir: &Path, params: &Valid<TrainParams>) -> Result<Trained, La
         }
     };
     let fit_time_s = started.elapsed().as_secs_f64();
+    let calibration = held_out.calibration().map_err(&err)?;
     let hyper = |axis: usize, classifier: bool| {
         if classifier {
             let m = model.classifier(axis);
@@ -541,6 +632,7 @@ pub fn train(data_dir: &Path, params: &Valid<TrainParams>) -> Result<Trained, La
         subsample,
         scores,
         scores_std,
+        calibration,
         hyper_parameters: [
             hyper(0, true),
             hyper(1, true),
@@ -599,11 +691,31 @@ pub fn write(out: &Path, trained: &Trained) -> Result<(), LabError> {
     })?;
     files::create_dir(out)?;
     files::write_bytes(&out.join(MODEL_FILE), &bytes)?;
-    Ok(files::write_json(
-        &out.join(METRICS_FILE),
-        &trained.metrics,
-    )?)
+    files::write_json(&out.join(METRICS_FILE), &trained.metrics)?;
+    let c = &trained.metrics.calibration;
+    reliability::reliability_diagram(
+        &out.join(RELIABILITY_FIGURE),
+        &[
+            ("sign(ex) classifier", &c.reliability[0]),
+            ("sign(ey) classifier", &c.reliability[1]),
+        ],
+    )?;
+    reliability::coverage_chart(
+        &out.join(COVERAGE_FIGURE),
+        &[
+            ("ex regressor", &c.coverage[0]),
+            ("ey regressor", &c.coverage[1]),
+            ("ex, latent std only", &c.latent_coverage[0]),
+            ("ey, latent std only", &c.latent_coverage[1]),
+        ],
+    )?;
+    Ok(())
 }
+
+/// Stem of the classifiers' reliability diagram in a `pih train` folder (PNG and SVG).
+pub const RELIABILITY_FIGURE: &str = "reliability";
+/// Stem of the regressors' interval-coverage chart in a `pih train` folder (PNG and SVG).
+pub const COVERAGE_FIGURE: &str = "coverage";
 
 /// Largest model file read, bytes: a model of the largest training set is a few megabytes.
 pub const MAX_MODEL_BYTES: u64 = 256 << 20;

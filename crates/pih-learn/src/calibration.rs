@@ -7,9 +7,8 @@
 //! diagram and its expected calibration error ([`reliability`]), with the Brier score
 //! ([`brier_score`]) and the log loss ([`log_loss`]) as single-number summaries.
 //!
-//! The intervals are those of a Gaussian predictive distribution, so the module also carries the
-//! standard normal CDF ([`normal_cdf`], from `erfc`) and its inverse ([`normal_quantile`],
-//! Wichura's algorithm AS 241, about 1e-16 relative error).
+//! The intervals are those of a Gaussian predictive distribution; [`normal_cdf`] and
+//! [`normal_quantile`] are [`crate::normal`]'s Φ and Φ⁻¹ with the latter's domain checked.
 
 use serde::{Deserialize, Serialize};
 
@@ -25,16 +24,16 @@ pub const MAX_BINS: usize = 100;
 /// costs -ln(1e-15) ≈ 34.5 nats instead of infinity.
 pub const LOG_LOSS_CLIP: f64 = 1e-15;
 
-/// Φ(x), the standard normal CDF, dimensionless in [0, 1]; accurate to a few ulps in both tails
-/// (computed as ½ erfc(-x / √2)).
+/// Φ(x), the standard normal CDF ([`crate::normal::cdf`]).
 pub fn normal_cdf(x: f64) -> f64 {
-    0.5 * libm::erfc(-x / std::f64::consts::SQRT_2)
+    crate::normal::cdf(x)
 }
 
-/// Φ⁻¹(p), the standard normal quantile of a probability 0 < p < 1 (in standard deviations).
+/// Φ⁻¹(p), the standard normal quantile of a probability 0 < p < 1 (in standard deviations;
+/// [`crate::normal::quantile`]), or an error naming `p`.
 pub fn normal_quantile(p: f64) -> Result<f64, LearnError> {
     if p.is_finite() && p > 0.0 && p < 1.0 {
-        Ok(probit(p))
+        Ok(crate::normal::quantile(p))
     } else {
         Err(LearnError::param(
             "p",
@@ -42,91 +41,6 @@ pub fn normal_quantile(p: f64) -> Result<f64, LearnError> {
             "a probability strictly between 0 and 1",
         ))
     }
-}
-
-/// Evaluates the polynomial with coefficients `c` (constant term first) at `x` by Horner's rule.
-fn poly(c: &[f64; 8], x: f64) -> f64 {
-    c.iter().rev().fold(0.0, |acc, &k| acc * x + k)
-}
-
-/// Φ⁻¹(p) for 0 < p < 1 by Wichura's AS 241 (PPND16): a rational approximation of degree 7 in
-/// the centre (|p - ½| ≤ 0.425), and two in r = √(-ln min(p, 1-p)) in the tails.
-fn probit(p: f64) -> f64 {
-    const CENTRE_NUM: [f64; 8] = [
-        3.387_132_872_796_366_6,
-        133.141_667_891_784_38,
-        1_971.590_950_306_551_4,
-        13_731.693_765_509_46,
-        45_921.953_931_549_87,
-        67_265.770_927_008_7,
-        33_430.575_583_588_13,
-        2_509.080_928_730_122_7,
-    ];
-    const CENTRE_DEN: [f64; 8] = [
-        1.0,
-        42.313_330_701_600_91,
-        687.187_007_492_057_9,
-        5_394.196_021_424_751,
-        21_213.794_301_586_596,
-        39_307.895_800_092_71,
-        28_729.085_735_721_943,
-        5_226.495_278_852_546,
-    ];
-    const NEAR_NUM: [f64; 8] = [
-        1.423_437_110_749_683_6,
-        4.630_337_846_156_545,
-        5.769_497_221_460_691,
-        3.647_848_324_763_204_6,
-        1.270_458_252_452_368_4,
-        0.241_780_725_177_450_6,
-        0.022_723_844_989_269_184,
-        7.745_450_142_783_414e-4,
-    ];
-    const NEAR_DEN: [f64; 8] = [
-        1.0,
-        2.053_191_626_637_759,
-        1.676_384_830_183_803_8,
-        0.689_767_334_985_1,
-        0.148_103_976_427_480_07,
-        0.015_198_666_563_616_457,
-        5.475_938_084_995_345e-4,
-        1.050_750_071_644_416_8e-9,
-    ];
-    const FAR_NUM: [f64; 8] = [
-        6.657_904_643_501_104,
-        5.463_784_911_164_114,
-        1.784_826_539_917_291_3,
-        0.296_560_571_828_504_9,
-        0.026_532_189_526_576_123,
-        0.001_242_660_947_388_078_4,
-        2.711_555_568_743_487_6e-5,
-        2.010_334_399_292_288_1e-7,
-    ];
-    const FAR_DEN: [f64; 8] = [
-        1.0,
-        0.599_832_206_555_887_9,
-        0.136_929_880_922_735_8,
-        0.014_875_361_290_850_615,
-        7.868_691_311_456_133e-4,
-        1.846_318_317_510_054_7e-5,
-        1.421_511_758_316_446e-7,
-        2.044_263_103_389_939_8e-15,
-    ];
-    let q = p - 0.5;
-    if q.abs() <= 0.425 {
-        let r = 0.180_625 - q * q;
-        return q * poly(&CENTRE_NUM, r) / poly(&CENTRE_DEN, r);
-    }
-    let tail = if q < 0.0 { p } else { 1.0 - p };
-    let r = (-tail.ln()).sqrt();
-    let v = if r <= 5.0 {
-        let r = r - 1.6;
-        poly(&NEAR_NUM, r) / poly(&NEAR_DEN, r)
-    } else {
-        let r = r - 5.0;
-        poly(&FAR_NUM, r) / poly(&FAR_DEN, r)
-    };
-    if q < 0.0 { -v } else { v }
 }
 
 /// How often the central interval of one level held the truth.
@@ -187,7 +101,7 @@ fn half_width(level: f64) -> Result<f64, LearnError> {
             "strictly between 0 and 1 (0.9 for a 90 % interval)",
         ));
     }
-    Ok(probit(0.5 * (1.0 + level)))
+    Ok(crate::normal::quantile(0.5 * (1.0 + level)))
 }
 
 /// The fraction of `truth` inside the central `level` interval mean ± z·std of the Gaussians

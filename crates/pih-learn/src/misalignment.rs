@@ -107,7 +107,11 @@ pub struct MisalignmentPrediction {
     pub p_positive: [f64; 2],
     /// Predictive mean of (ex, ey) from the regressors, m.
     pub mean_m: [f64; 2],
-    /// Predictive standard deviation of the latent (ex, ey) (without the observation noise), m.
+    /// Predictive standard deviation of (ex, ey), m: of the misalignment itself, the latent
+    /// function's variance plus the fitted noise variance (the part of the misalignment the
+    /// signature does not determine). The latent part alone is far too narrow: on held-out rows
+    /// its 95 % interval holds the true misalignment about 40 % of the time, this one about 95 %
+    /// (`metrics.json`'s `calibration`).
     pub std_m: [f64; 2],
 }
 
@@ -246,8 +250,8 @@ impl MisalignmentModel {
                 p_positive: [px[i], py[i]],
                 mean_m: [rx.mean[i], ry.mean[i]],
                 std_m: [
-                    rx.latent_variance[i].max(0.0).sqrt(),
-                    ry.latent_variance[i].max(0.0).sqrt(),
+                    rx.variance[i].max(0.0).sqrt(),
+                    ry.variance[i].max(0.0).sqrt(),
                 ],
             })
             .collect())

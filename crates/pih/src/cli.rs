@@ -404,8 +404,9 @@ pub struct LearningCurveArgs {
     #[arg(long, value_name = "R", default_value_t = pih_lab::active::DEFAULT_RESTARTS)]
     pub active_restarts: u64,
 
-    /// Restarts of each scored fit's hyper-parameter searches (as `pih train --restarts`).
-    #[arg(long, value_name = "R", default_value_t = 2)]
+    /// Restarts of each scored fit's hyper-parameter searches (the fits are `pih train`'s
+    /// default, `--kernel auto`, and so is this default).
+    #[arg(long, value_name = "R", default_value_t = pih_lab::train::AUTO_RESTARTS)]
     pub restarts: u64,
 
     /// Half-widths of the misalignment ranges, mm, of all three collections.
