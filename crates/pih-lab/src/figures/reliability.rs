@@ -30,9 +30,20 @@ fn save_both(figure: &impl Figure, out_stem: &Path) -> Result<Vec<PathBuf>, LabE
     Ok(vec![png, svg])
 }
 
-/// Colour of the `i`-th curve (the three axis colours, repeated).
+/// Colour of the `i`-th curve: the three axis colours, then purple, brown and grey, repeated
+/// after six (`pih train` draws four series, which must not share a colour).
 fn color(i: usize) -> RGBColor {
-    AXIS_COLORS[i % AXIS_COLORS.len()]
+    const MORE: [RGBColor; 3] = [
+        RGBColor(0x94, 0x67, 0xbd),
+        RGBColor(0x8c, 0x56, 0x4b),
+        RGBColor(0x7f, 0x7f, 0x7f),
+    ];
+    let i = i % (AXIS_COLORS.len() + MORE.len());
+    if i < AXIS_COLORS.len() {
+        AXIS_COLORS[i]
+    } else {
+        MORE[i - AXIS_COLORS.len()]
+    }
 }
 
 /// The reliability diagram: the calibration curves above, the bin counts below.
