@@ -69,10 +69,34 @@ fn summary(m: &Metrics, out: &Path) -> String {
             s.to, s.from, s.seed
         )
     });
+    // Each model's kernel shape and scaling (what `--kernel auto` chose, or what was asked).
+    let chosen = ["classifier x", "classifier y", "regressor x", "regressor y"]
+        .iter()
+        .zip(&m.hyper_parameters)
+        .map(|(name, h)| {
+            let kernel = if h.kernel.length_scales().len() > 1 {
+                "ard"
+            } else {
+                "isotropic"
+            };
+            format!("{name} {kernel}/{:?}", h.scaling).to_lowercase()
+        })
+        .collect::<Vec<_>>()
+        .join(", ");
+    let c = &m.calibration;
+    let cover = |a: usize| {
+        c.coverage[a]
+            .iter()
+            .map(|v| format!("{:.2}", v.observed))
+            .collect::<Vec<_>>()
+            .join("/")
+    };
     format!(
         "{} rows: {} used, {} inserted and {} unconverged left out ({} incomplete)\n\
          {subsample}{} split: {} train, {} test\n\
+         models: {chosen}\n\
          accuracy x {:.3}, y {:.3}; rmse x {:.3} mm, y {:.3} mm; direction accuracy x {:.3}, y {:.3}\n\
+         50/90/95 % intervals hold x {}, y {}; classifier ECE x {:.3}, y {:.3}\n\
          fit {:.1} s; wrote {}\n",
         rows.rows,
         rows.used,
@@ -88,6 +112,10 @@ fn summary(m: &Metrics, out: &Path) -> String {
         s.rmse_y_mm,
         s.direction_accuracy_x,
         s.direction_accuracy_y,
+        cover(0),
+        cover(1),
+        c.reliability[0].ece,
+        c.reliability[1].ece,
         m.fit_time_s,
         out.join(MODEL_FILE).display(),
     )
