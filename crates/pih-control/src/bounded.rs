@@ -207,15 +207,8 @@ impl Controller for BoundedNonlinearAccommodation {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::controller::test_support::{assert_non_finite_input_leaves_no_trace, down, push_up};
     use crate::{NonlinearAccommodationParams, StepStatus};
-
-    fn down(dz: f64) -> Vector6 {
-        Vector6::new(0.0, 0.0, -dz, 0.0, 0.0, 0.0)
-    }
-
-    fn push_up(fz: f64) -> Vector6 {
-        Vector6::new(0.0, 0.0, fz, 0.0, 0.0, 0.0)
-    }
 
     #[test]
     fn the_schedule_is_zero_at_the_stop_and_eq2_in_free_space() {
@@ -345,24 +338,7 @@ mod tests {
 
     #[test]
     fn non_finite_input_leaves_no_trace() {
-        let mut clean = BoundedNonlinearAccommodation::default();
-        let mut dirty = clean.clone();
-        for k in 0..40 {
-            let input = ControlInput::new(down(1e-4), push_up(k as f64 * 0.3));
-            if k % 5 == 2 {
-                let before = dirty.clone();
-                let mut bad = input;
-                bad.wrench[k % 6] = f64::NAN;
-                assert_eq!(dirty.step(&bad).status, StepStatus::HeldNonFiniteInput);
-                let mut bad = input;
-                bad.reference_increment[k % 6] = f64::NEG_INFINITY;
-                let out = dirty.step(&bad);
-                assert_eq!(out.status, StepStatus::HeldNonFiniteInput);
-                assert_eq!(out.command, before.command());
-                assert_eq!(dirty, before);
-            }
-            assert_eq!(clean.step(&input), dirty.step(&input));
-        }
+        assert_non_finite_input_leaves_no_trace(BoundedNonlinearAccommodation::default());
     }
 
     #[test]

@@ -113,3 +113,47 @@ mod tests {
         fn _takes(_: &dyn Controller) {}
     }
 }
+
+/// Helpers shared by the accommodation controllers' unit tests.
+#[cfg(test)]
+pub(crate) mod test_support {
+    use super::{ControlInput, Controller};
+    use crate::StepStatus;
+    use crate::Vector6;
+
+    /// A reference increment straight down by `dz` (m per cycle).
+    pub(crate) fn down(dz: f64) -> Vector6 {
+        Vector6::new(0.0, 0.0, -dz, 0.0, 0.0, 0.0)
+    }
+
+    /// A wrench pushing the peg up with `fz` (N).
+    pub(crate) fn push_up(fz: f64) -> Vector6 {
+        Vector6::new(0.0, 0.0, fz, 0.0, 0.0, 0.0)
+    }
+
+    /// Steps a copy of `clean` through 40 cycles of a rising force, feeding it a NaN wrench and
+    /// an infinite increment every fifth cycle: each bad reading is held without a trace (status,
+    /// command and state as before it), so the copy stays step for step equal to `clean`.
+    pub(crate) fn assert_non_finite_input_leaves_no_trace<C>(mut clean: C)
+    where
+        C: Controller + Clone + PartialEq + std::fmt::Debug,
+    {
+        let mut dirty = clean.clone();
+        for k in 0..40 {
+            let input = ControlInput::new(down(1e-4), push_up(k as f64 * 0.3));
+            if k % 5 == 2 {
+                let before = dirty.clone();
+                let mut bad = input;
+                bad.wrench[k % 6] = f64::NAN;
+                assert_eq!(dirty.step(&bad).status, StepStatus::HeldNonFiniteInput);
+                let mut bad = input;
+                bad.reference_increment[k % 6] = f64::NEG_INFINITY;
+                let out = dirty.step(&bad);
+                assert_eq!(out.status, StepStatus::HeldNonFiniteInput);
+                assert_eq!(out.command, before.command());
+                assert_eq!(dirty, before);
+            }
+            assert_eq!(clean.step(&input), dirty.step(&input));
+        }
+    }
+}

@@ -164,14 +164,7 @@ impl Controller for NonlinearAccommodation {
 mod tests {
     use super::*;
     use crate::StepStatus;
-
-    fn down(dz: f64) -> Vector6 {
-        Vector6::new(0.0, 0.0, -dz, 0.0, 0.0, 0.0)
-    }
-
-    fn push_up(fz: f64) -> Vector6 {
-        Vector6::new(0.0, 0.0, fz, 0.0, 0.0, 0.0)
-    }
+    use crate::controller::test_support::{assert_non_finite_input_leaves_no_trace, down, push_up};
 
     #[test]
     fn sigmoid_is_safe_and_symmetric() {
@@ -278,24 +271,7 @@ mod tests {
 
     #[test]
     fn non_finite_input_leaves_no_trace() {
-        let mut clean = NonlinearAccommodation::default();
-        let mut dirty = clean.clone();
-        for k in 0..40 {
-            let input = ControlInput::new(down(1e-4), push_up(k as f64 * 0.3));
-            if k % 5 == 2 {
-                let before = dirty.clone();
-                let mut bad = input;
-                bad.wrench[k % 6] = f64::NAN;
-                assert_eq!(dirty.step(&bad).status, StepStatus::HeldNonFiniteInput);
-                let mut bad = input;
-                bad.reference_increment[k % 6] = f64::NEG_INFINITY;
-                let out = dirty.step(&bad);
-                assert_eq!(out.status, StepStatus::HeldNonFiniteInput);
-                assert_eq!(out.command, before.command());
-                assert_eq!(dirty, before);
-            }
-            assert_eq!(clean.step(&input), dirty.step(&input));
-        }
+        assert_non_finite_input_leaves_no_trace(NonlinearAccommodation::default());
     }
 
     #[test]
