@@ -20,6 +20,7 @@
 //! atomically (`pih_core::files`). SI units inside; mm and N where a file's column says so.
 
 pub mod active;
+pub mod adapt;
 pub mod cell;
 pub mod collect;
 pub mod config;

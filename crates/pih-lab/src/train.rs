@@ -4,6 +4,7 @@
 //! held-out ones; `model.json` holds the models, `metrics.json` the scores and how they were got.
 
 use std::path::Path;
+use std::sync::Arc;
 use std::time::Instant;
 
 use pih_core::params::ensure;
@@ -28,8 +29,9 @@ use crate::error::LabError;
 use crate::formats::folder;
 use crate::formats::signatures::{self, RowCounts, TrainingData};
 
-/// Layout version of `metrics.json` (2: `kernel`, `selection`, a null `scaling` when chosen).
-pub const SCHEMA_VERSION: u32 = 2;
+/// Layout version of `metrics.json` (2: `kernel`, `selection`, a null `scaling` when chosen;
+/// 3: `prior`).
+pub const SCHEMA_VERSION: u32 = 3;
 /// The model file inside a `pih train` folder; `pih insert --models DIR` reads it.
 pub const MODEL_FILE: &str = "model.json";
 /// The metrics file inside a `pih train` folder.
@@ -151,7 +153,7 @@ pub struct Scores {
 }
 
 impl Scores {
-    fn as_array(&self) -> [f64; 6] {
+    pub(crate) fn as_array(&self) -> [f64; 6] {
         [
             self.accuracy_x,
             self.accuracy_y,
@@ -162,7 +164,7 @@ impl Scores {
         ]
     }
 
-    fn from_array(a: [f64; 6]) -> Self {
+    pub(crate) fn from_array(a: [f64; 6]) -> Self {
         Scores {
             accuracy_x: a[0],
             accuracy_y: a[1],
@@ -217,10 +219,11 @@ impl HeldOut {
         data: &TrainingData,
         rows: &[usize],
     ) -> Result<(), LearnError> {
-        let x = data.features.select_rows(rows);
+        let raw = data.features.select_rows(rows);
+        let x = &*model.inputs(&raw)?;
         for (axis, truth) in [&data.ex_m, &data.ey_m].into_iter().enumerate() {
-            let p = model.classifier(axis).predict_proba(&x)?;
-            let r = model.regressor(axis).predict(&x)?;
+            let p = model.classifier(axis).predict_proba(x)?;
+            let r = model.regressor(axis).predict(x)?;
             self.p[axis].extend(p);
             self.sign[axis].extend(rows.iter().map(|&i| truth[i] > 0.0));
             self.mean[axis].extend(r.mean);
@@ -325,11 +328,45 @@ pub struct Metrics {
     pub scores_std: Option<Scores>,
     /// Interval coverage and classifier calibration on the held-out rows.
     pub calibration: Calibration,
+    /// Present when the models were adapted from a prior model (`--prior-model`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub prior: Option<PriorReport>,
     /// Hyper-parameters of the models in model.json: classifier_x, classifier_y, regressor_x,
     /// regressor_y.
     pub hyper_parameters: [Hyper; 4],
     /// Wall time of the fits and predictions, s.
     pub fit_time_s: f64,
+}
+
+/// A model of another cell that `train` adapts from (`pih train --prior-model`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Prior {
+    /// The model.
+    pub model: Arc<MisalignmentModel>,
+    /// Where it came from, for the report (its file).
+    pub source: String,
+}
+
+impl Prior {
+    /// Reads the model file at `path` (written by `pih train`).
+    pub fn read(path: &Path) -> Result<Prior, LabError> {
+        Ok(Prior {
+            model: Arc::new(read_model(path)?),
+            source: path.display().to_string(),
+        })
+    }
+}
+
+/// What `metrics.json` says of the prior the models were adapted from.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PriorReport {
+    /// Its model file.
+    pub model: String,
+    /// Rows it was fitted on (its regressor of ex).
+    pub n_train: usize,
+    /// The prior alone, unadapted, on the same held-out rows as the adapted models (k-fold:
+    /// on every row, none of which it saw): what adapting bought.
+    pub scores: Scores,
 }
 
 /// How `train` fits: the command's flags as the learning crate's parameters.
@@ -413,6 +450,25 @@ impl Fitter {
                     },
                 }
             }
+        }
+    }
+
+    /// The same fitter, adapting from `prior` (`crate::train::Prior`): every model's kernel
+    /// takes the stacked inputs (`pih_learn::prior`).
+    pub fn with_prior(self, prior: Option<Arc<MisalignmentModel>>) -> Fitter {
+        let adapt = |mut p: MisalignmentParams| {
+            p.prior = prior.clone();
+            let d = p.input_width();
+            p.classifier.kernel = KernelKind::of(&p.classifier.kernel).initial(d);
+            p.regressor.kernel = KernelKind::of(&p.regressor.kernel).initial(d);
+            p
+        };
+        match self {
+            Fitter::Fixed(p) => Fitter::Fixed(adapt(p)),
+            Fitter::Selected { base, selection } => Fitter::Selected {
+                base: adapt(base),
+                selection,
+            },
         }
     }
 
@@ -514,6 +570,16 @@ pub struct Trained {
 
 /// Trains on the collection (or signature table) in `data_dir`.
 pub fn train(data_dir: &Path, params: &Valid<TrainParams>) -> Result<Trained, LabError> {
+    train_with(data_dir, params, None)
+}
+
+/// Trains on the collection (or signature table) in `data_dir`, adapting from `prior` when one
+/// is given (its feature set must be `params`'s).
+pub fn train_with(
+    data_dir: &Path,
+    params: &Valid<TrainParams>,
+    prior: Option<&Prior>,
+) -> Result<Trained, LabError> {
     let TrainParams {
         features,
         kernel,
@@ -531,11 +597,25 @@ pub fn train(data_dir: &Path, params: &Valid<TrainParams>) -> Result<Trained, La
     } else {
         None
     };
-    let fitter = Fitter::new(features, kernel, scaling, seed, restarts);
+    if let Some(p) = prior
+        && p.model.features() != features
+    {
+        return Err(LabError::input(
+            Path::new(&p.source),
+            format!(
+                "the prior model takes the {:?} feature set, the models to fit the {features:?} one (--features)",
+                p.model.features()
+            ),
+        ));
+    }
+    let fitter = Fitter::new(features, kernel, scaling, seed, restarts)
+        .with_prior(prior.map(|p| p.model.clone()));
     let strata = strata(&data);
     let err = learn(&data.path);
     let started = Instant::now();
     let mut held_out = HeldOut::default();
+    // The rows the scores come from, for the prior's own scores.
+    let mut scored_rows: Vec<usize> = Vec::new();
     let (model, scores, scores_std, split, selection) = match folds {
         None => {
             let split = SplitParams {
@@ -546,6 +626,7 @@ pub fn train(data_dir: &Path, params: &Valid<TrainParams>) -> Result<Trained, La
             .map_err(&err)?;
             let (model, scores, selection) = fit_and_score_with(&data, &fitter, &split)?;
             held_out.add(&model, &data, &split.test).map_err(&err)?;
+            scored_rows.clone_from(&split.test);
             let report = SplitReport {
                 kind: "holdout",
                 test_fraction: Some(test_fraction),
@@ -578,6 +659,7 @@ pub fn train(data_dir: &Path, params: &Valid<TrainParams>) -> Result<Trained, La
             let (model, selection) = fitter
                 .fit(&data.features, &data.ex_m, &data.ey_m)
                 .map_err(&err)?;
+            scored_rows = (0..data.ex_m.len()).collect();
             let report = SplitReport {
                 kind: "k_fold",
                 test_fraction: None,
@@ -598,6 +680,14 @@ pub fn train(data_dir: &Path, params: &Valid<TrainParams>) -> Result<Trained, La
     };
     let fit_time_s = started.elapsed().as_secs_f64();
     let calibration = held_out.calibration().map_err(&err)?;
+    let prior = match prior {
+        Some(p) => Some(PriorReport {
+            model: p.source.clone(),
+            n_train: p.model.regressor(0).n_train(),
+            scores: score(&p.model, &data, &scored_rows)?,
+        }),
+        None => None,
+    };
     let hyper = |axis: usize, classifier: bool| {
         if classifier {
             let m = model.classifier(axis);
@@ -633,6 +723,7 @@ pub fn train(data_dir: &Path, params: &Valid<TrainParams>) -> Result<Trained, La
         scores,
         scores_std,
         calibration,
+        prior,
         hyper_parameters: [
             hyper(0, true),
             hyper(1, true),

@@ -40,6 +40,7 @@ pub mod matrix;
 pub mod metrics;
 pub mod misalignment;
 pub mod normal;
+pub mod prior;
 pub mod scaling;
 pub mod search;
 pub mod selection;

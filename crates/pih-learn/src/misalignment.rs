@@ -11,8 +11,14 @@
 //! N and N·m, in the column order of the model's [`FeatureSet`]. Each model carries its own input
 //! scaler, fitted on the training rows only.
 //!
+//! A model may be adapted from a prior one (`crate::prior`): its four models then see the
+//! prior's predictions beside the wrench, and it carries the prior with it.
+//!
 //! The serialised form carries [`SCHEMA_VERSION`] and the feature names; loading a file of
 //! another version, or one whose feature names or counts disagree with its models, is an error.
+
+use std::borrow::Cow;
+use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
@@ -21,9 +27,19 @@ use crate::features::FeatureSet;
 use crate::gpc::{GpcModel, GpcParams, ValidGpcParams};
 use crate::gpr::{GprModel, GprParams, ValidGprParams};
 use crate::matrix::Matrix;
+use crate::prior::{MAX_PRIOR_DEPTH, PRIOR_COLUMNS, stacked_inputs};
 
-/// Version of the serialised [`MisalignmentModel`]; bumped whenever a field changes meaning.
-pub const SCHEMA_VERSION: u32 = 1;
+/// Version of the serialised [`MisalignmentModel`]; bumped whenever a field changes meaning
+/// (2: an optional `prior`). A model without a prior is written as version 1, the same file as
+/// before priors existed, so that older programs still read it.
+pub const SCHEMA_VERSION: u32 = 2;
+
+// The error message of a version outside this range names it.
+const _: () = assert!(OLDEST_SCHEMA_VERSION == 1 && SCHEMA_VERSION == 2);
+const _: () = assert!(MAX_PRIOR_DEPTH == 4);
+
+/// The oldest model-file version this program reads.
+pub const OLDEST_SCHEMA_VERSION: u32 = 1;
 
 /// Parameters of a [`MisalignmentModel`] fit.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
@@ -35,6 +51,11 @@ pub struct MisalignmentParams {
     pub classifier: GpcParams,
     /// Parameters of both regressors (one per axis); targets in metres.
     pub regressor: GprParams,
+    /// A model of another cell to adapt from (`crate::prior`): the four models see its
+    /// predictions beside the wrench, and their kernels need [`Self::input_width`] dimensions.
+    /// It must take the same feature set.
+    #[serde(skip)]
+    pub prior: Option<Arc<MisalignmentModel>>,
 }
 
 /// Checked [`MisalignmentParams`], ready to fit.
@@ -43,17 +64,71 @@ pub struct ValidMisalignmentParams {
     features: FeatureSet,
     classifier: ValidGpcParams,
     regressor: ValidGprParams,
+    prior: Option<Arc<MisalignmentModel>>,
 }
 
 impl MisalignmentParams {
-    /// Validates both models' parameters.
+    /// Validates both models' parameters, and that the prior (if any) takes the same features.
     pub fn check(&self) -> Result<ValidMisalignmentParams, LearnError> {
+        check_prior(self.features, self.prior.as_deref())?;
         Ok(ValidMisalignmentParams {
             features: self.features,
             classifier: self.classifier.check()?,
             regressor: self.regressor.check()?,
+            prior: self.prior.clone(),
         })
     }
+
+    /// Columns of the four models' inputs: the feature set's, and the prior's two predictions
+    /// when there is a prior.
+    pub fn input_width(&self) -> usize {
+        input_width(self.features, self.prior.is_some())
+    }
+
+    /// The four models' inputs for signatures `x` (the feature set's columns in order, N and
+    /// N·m): `x`, with the prior's predictions appended when there is a prior.
+    pub fn inputs<'a>(&self, x: &'a Matrix) -> Result<Cow<'a, Matrix>, LearnError> {
+        check_width("misalignment training inputs", self.features, x)?;
+        stacked_inputs(self.prior.as_deref(), x)
+    }
+}
+
+fn input_width(features: FeatureSet, prior: bool) -> usize {
+    features.len() + if prior { PRIOR_COLUMNS.len() } else { 0 }
+}
+
+fn check_width(what: &'static str, features: FeatureSet, x: &Matrix) -> Result<(), LearnError> {
+    if x.n_cols() != features.len() {
+        return Err(LearnError::FeatureCount {
+            what,
+            expected: features.len(),
+            got: x.n_cols(),
+        });
+    }
+    Ok(())
+}
+
+/// A prior must take the model's features and be no deeper than [`MAX_PRIOR_DEPTH`].
+fn check_prior(features: FeatureSet, prior: Option<&MisalignmentModel>) -> Result<(), LearnError> {
+    let Some(prior) = prior else {
+        return Ok(());
+    };
+    if prior.features != features {
+        return Err(LearnError::param(
+            "prior.features",
+            format!("{:?}", prior.features),
+            "the feature set of the model adapted from it",
+        ));
+    }
+    let depth = prior.prior_depth() + 1;
+    if depth > MAX_PRIOR_DEPTH {
+        return Err(LearnError::param(
+            "prior",
+            format!("a chain of {depth} priors"),
+            "at most 4 priors in a chain (pih_learn::prior::MAX_PRIOR_DEPTH)",
+        ));
+    }
+    Ok(())
 }
 
 impl ValidMisalignmentParams {
@@ -63,21 +138,17 @@ impl ValidMisalignmentParams {
     }
 
     /// Fits the four models to signatures `x` (one row per episode, the feature set's columns in
-    /// order, N and N·m) and the misalignments `ex_m`, `ey_m` (metres). The four fits are
-    /// independent and run in parallel; each is deterministic, so the result is too.
+    /// order, N and N·m) and the misalignments `ex_m`, `ey_m` (metres); with a prior, to `x`
+    /// stacked with the prior's predictions. The four fits are independent and run in
+    /// parallel; each is deterministic, so the result is too.
     pub fn fit(
         &self,
         x: &Matrix,
         ex_m: &[f64],
         ey_m: &[f64],
     ) -> Result<MisalignmentModel, LearnError> {
-        if x.n_cols() != self.features.len() {
-            return Err(LearnError::FeatureCount {
-                what: "misalignment training inputs",
-                expected: self.features.len(),
-                got: x.n_cols(),
-            });
-        }
+        check_width("misalignment training inputs", self.features, x)?;
+        let x = &*stacked_inputs(self.prior.as_deref(), x)?;
         crate::error::check_len("ex training targets", x.n_rows(), ex_m.len())?;
         crate::error::check_len("ey training targets", x.n_rows(), ey_m.len())?;
         let sign = |e: &[f64]| e.iter().map(|&v| v > 0.0).collect::<Vec<_>>();
@@ -96,7 +167,7 @@ impl ValidMisalignmentParams {
                 )
             },
         );
-        MisalignmentModel::new(self.features, [cx?, cy?], [rx?, ry?])
+        MisalignmentModel::with_prior(self.features, self.prior.clone(), [cx?, cy?], [rx?, ry?])
     }
 }
 
@@ -122,6 +193,7 @@ pub struct MisalignmentModel {
     features: FeatureSet,
     classifiers: [GpcModel; 2],
     regressors: [GprModel; 2],
+    prior: Option<Arc<MisalignmentModel>>,
 }
 
 /// The serialised form: what a model file holds.
@@ -134,6 +206,8 @@ struct ModelFile {
     classifier_y: GpcModel,
     regressor_x: GprModel,
     regressor_y: GprModel,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    prior: Option<Box<MisalignmentModel>>,
 }
 
 impl From<MisalignmentModel> for ModelFile {
@@ -141,13 +215,18 @@ impl From<MisalignmentModel> for ModelFile {
         let [classifier_x, classifier_y] = m.classifiers;
         let [regressor_x, regressor_y] = m.regressors;
         ModelFile {
-            schema_version: SCHEMA_VERSION,
+            schema_version: if m.prior.is_some() {
+                SCHEMA_VERSION
+            } else {
+                OLDEST_SCHEMA_VERSION
+            },
             features: m.features,
             feature_names: m.features.columns().iter().map(|s| s.to_string()).collect(),
             classifier_x,
             classifier_y,
             regressor_x,
             regressor_y,
+            prior: m.prior.map(|p| Box::new(Arc::unwrap_or_clone(p))),
         }
     }
 }
@@ -155,11 +234,18 @@ impl From<MisalignmentModel> for ModelFile {
 impl TryFrom<ModelFile> for MisalignmentModel {
     type Error = LearnError;
     fn try_from(f: ModelFile) -> Result<Self, LearnError> {
-        if f.schema_version != SCHEMA_VERSION {
+        if !(OLDEST_SCHEMA_VERSION..=SCHEMA_VERSION).contains(&f.schema_version) {
             return Err(LearnError::param(
                 "schema_version",
                 f.schema_version.to_string(),
-                "the version this program writes (see pih_learn::misalignment::SCHEMA_VERSION)",
+                "1 or 2, the versions this program reads",
+            ));
+        }
+        if f.schema_version < 2 && f.prior.is_some() {
+            return Err(LearnError::param(
+                "prior",
+                "a prior model",
+                "none in a version-1 file (priors came with version 2)",
             ));
         }
         let names = f.features.columns();
@@ -172,8 +258,9 @@ impl TryFrom<ModelFile> for MisalignmentModel {
                 "the columns of the file's feature set: fx_n,fy_n,fz_n,mx_nm,my_nm,mz_nm (full) or fx_n,fy_n,mx_nm,my_nm (reduced)",
             ));
         }
-        let model = MisalignmentModel::new(
+        let model = MisalignmentModel::with_prior(
             f.features,
+            f.prior.map(|p| Arc::new(*p)),
             [f.classifier_x, f.classifier_y],
             [f.regressor_x, f.regressor_y],
         )?;
@@ -194,7 +281,19 @@ impl MisalignmentModel {
         classifiers: [GpcModel; 2],
         regressors: [GprModel; 2],
     ) -> Result<Self, LearnError> {
-        let d = features.len();
+        Self::with_prior(features, None, classifiers, regressors)
+    }
+
+    /// Assembles fitted models adapted from `prior` (none: as [`Self::new`]), checking that each
+    /// takes the feature set's inputs stacked with the prior's predictions.
+    pub fn with_prior(
+        features: FeatureSet,
+        prior: Option<Arc<MisalignmentModel>>,
+        classifiers: [GpcModel; 2],
+        regressors: [GprModel; 2],
+    ) -> Result<Self, LearnError> {
+        check_prior(features, prior.as_deref())?;
+        let d = input_width(features, prior.is_some());
         let counts = [
             ("classifier_x", classifiers[0].n_features()),
             ("classifier_y", classifiers[1].n_features()),
@@ -214,7 +313,26 @@ impl MisalignmentModel {
             features,
             classifiers,
             regressors,
+            prior,
         })
+    }
+
+    /// The model this one was adapted from, if any.
+    pub fn prior(&self) -> Option<&MisalignmentModel> {
+        self.prior.as_deref()
+    }
+
+    /// How many priors stand behind this model (0: none).
+    pub fn prior_depth(&self) -> usize {
+        self.prior.as_ref().map_or(0, |p| 1 + p.prior_depth())
+    }
+
+    /// The inputs of the four models for signatures `x` (the feature set's columns in order,
+    /// N and N·m): `x`, with the prior's predictions appended when there is a prior. What
+    /// [`Self::classifier`] and [`Self::regressor`] take.
+    pub fn inputs<'a>(&self, x: &'a Matrix) -> Result<Cow<'a, Matrix>, LearnError> {
+        check_width("misalignment model inputs", self.features, x)?;
+        stacked_inputs(self.prior(), x)
     }
 
     /// The feature set the models take.
@@ -222,25 +340,19 @@ impl MisalignmentModel {
         self.features
     }
 
-    /// The classifier of the sign of ex (axis 0) or ey (axis 1).
+    /// The classifier of the sign of ex (axis 0) or ey (axis 1); it takes [`Self::inputs`].
     pub fn classifier(&self, axis: usize) -> &GpcModel {
         &self.classifiers[axis.min(1)]
     }
 
-    /// The regressor of ex (axis 0) or ey (axis 1), metres.
+    /// The regressor of ex (axis 0) or ey (axis 1), metres; it takes [`Self::inputs`].
     pub fn regressor(&self, axis: usize) -> &GprModel {
         &self.regressors[axis.min(1)]
     }
 
     /// Predictions for signatures `x` (one row each, the feature set's columns in order).
     pub fn predict(&self, x: &Matrix) -> Result<Vec<MisalignmentPrediction>, LearnError> {
-        if x.n_cols() != self.features.len() {
-            return Err(LearnError::FeatureCount {
-                what: "misalignment model inputs",
-                expected: self.features.len(),
-                got: x.n_cols(),
-            });
-        }
+        let x = &*self.inputs(x)?;
         let px = self.classifiers[0].predict_proba(x)?;
         let py = self.classifiers[1].predict_proba(x)?;
         let rx = self.regressors[0].predict(x)?;
@@ -261,8 +373,10 @@ impl MisalignmentModel {
     /// [0, 1], misalignments within ±[`MAX_PREDICTION_M`], standard deviations finite. A model
     /// file whose numbers were damaged or edited fails here rather than steering a robot.
     pub fn check_plausible(&self) -> Result<(), LearnError> {
+        let d: Vec<usize> = (0..self.features.len()).collect();
         for r in &self.regressors {
-            let x = r.probe_inputs()?;
+            // The probe rows are the regressor's inputs: the signatures are their first columns.
+            let x = r.probe_inputs()?.select_columns(&d);
             for p in self.predict(&x)? {
                 let ok = p.p_positive.iter().all(|q| (0.0..=1.0).contains(q))
                     && p.mean_m.iter().all(|m| m.abs() <= MAX_PREDICTION_M)
@@ -363,9 +477,18 @@ mod tests {
             back.predict_wrench(&w).unwrap()
         );
 
-        let old = json.replace("\"schema_version\":1", "\"schema_version\":0");
-        let e = serde_json::from_str::<MisalignmentModel>(&old).unwrap_err();
-        assert!(e.to_string().contains("schema_version"), "{e}");
+        // Without a prior, the file is a version-1 file (as before priors); version 2 reads too.
+        assert!(json.contains("\"schema_version\":1"), "{json}");
+        let v2 = json.replace("\"schema_version\":1", "\"schema_version\":2");
+        assert_eq!(
+            serde_json::from_str::<MisalignmentModel>(&v2).unwrap(),
+            model
+        );
+        for bad in ["0", "3"] {
+            let other = json.replace("\"schema_version\":1", &format!("\"schema_version\":{bad}"));
+            let e = serde_json::from_str::<MisalignmentModel>(&other).unwrap_err();
+            assert!(e.to_string().contains("schema_version"), "{e}");
+        }
         let renamed = json.replace("\"mz_nm\"", "\"tz_nm\"");
         let e = serde_json::from_str::<MisalignmentModel>(&renamed).unwrap_err();
         assert!(e.to_string().contains("feature_names"), "{e}");

@@ -157,6 +157,9 @@ pub fn fit_selected(
     ey_m: &[f64],
 ) -> Result<(MisalignmentModel, SelectionReport), LearnError> {
     selection.check()?;
+    // With a prior, every candidate sees the signatures stacked with its predictions.
+    let stacked = base.inputs(x)?;
+    let x = &*stacked;
     let targets = [ex_m, ey_m];
     let n_models = MODEL_NAMES.len();
     // Isotropic candidates first; an ARD candidate's search then starts from the isotropic
@@ -248,8 +251,9 @@ pub fn fit_selected(
         .map(|(m, s)| fits[s.chosen * n_models + m].clone());
     let mut next = || chosen.next().expect("four models");
     let (cx, cy, rx, ry) = (next(), next(), next(), next());
-    let model = MisalignmentModel::new(
+    let model = MisalignmentModel::with_prior(
         base.features,
+        base.prior.clone(),
         [cx.into_classifier(), cy.into_classifier()],
         [rx.into_regressor(), ry.into_regressor()],
     )?;
@@ -295,7 +299,7 @@ fn fit_one(
     x: &Matrix,
     targets: &[&[f64]; 2],
 ) -> Result<Fitted, LearnError> {
-    let d = base.features.len();
+    let d = x.n_cols();
     let axis = m % 2;
     let spread = |k: &crate::kernel::Rbf| {
         let l = k.length_scales()[0];

@@ -51,6 +51,10 @@ pub enum Command {
     /// and an active one; the models of the first n episodes of each, scored on the held-out
     /// set (curve.json, curve.csv, learning_curve.png/.svg).
     LearningCurve(LearningCurveArgs),
+    /// The adaptation curve: a model of one cell adapted to another with n of its episodes
+    /// (`pih train --prior-model`), against learning the other from scratch, both scored on a
+    /// held-out collection of it (adaptation.json, adaptation.csv, adaptation.png/.svg).
+    AdaptationCurve(AdaptationCurveArgs),
     /// The convergence analysis of a collection (paper V-B, criterion (3)): window statistics
     /// of F_z over episodes, convergence.json and figures 5-8.
     Convergence(ConvergenceArgs),
@@ -353,6 +357,72 @@ pub struct CollectArgs {
     pub active_restarts: u64,
 }
 
+/// Arguments of `pih adaptation-curve`.
+#[derive(Debug, Args)]
+pub struct AdaptationCurveArgs {
+    /// The cell the prior model is learned on: a preset (ideal, lab, harsh), a preset set up
+    /// again with another calibration (`lab@7`: calibration seed 7), or a configuration file.
+    #[arg(long, value_name = "CELL", default_value = "ideal")]
+    pub source: String,
+
+    /// The cell adapted to, as --source takes it.
+    #[arg(long, value_name = "CELL", default_value = "lab")]
+    pub target: String,
+
+    /// Accommodation controller of every collection.
+    #[arg(long, value_enum, value_name = "NAME", default_value = "linear")]
+    pub controller: Accommodation,
+
+    /// Episodes of the source collection.
+    #[arg(long, value_name = "N", default_value_t = 1200)]
+    pub source_episodes: u64,
+
+    /// Episodes of the target collection: the reference model learns from all of them, the
+    /// adapted ones from blocks of its first ones.
+    #[arg(long, value_name = "N", default_value_t = 1200)]
+    pub target_episodes: u64,
+
+    /// Episodes of the target cell's held-out collection.
+    #[arg(long, value_name = "N", default_value_t = 300)]
+    pub heldout: u64,
+
+    /// Numbers of target episodes adapted with, increasing.
+    #[arg(
+        long,
+        value_name = "N,N,...",
+        value_delimiter = ',',
+        default_value = "10,25,50,100,200"
+    )]
+    pub sizes: Vec<u64>,
+
+    /// Disjoint blocks of target episodes per size; the curve is their mean.
+    #[arg(long, value_name = "R", default_value_t = 3)]
+    pub repeats: u64,
+
+    /// Half-width of every collection's misalignments, mm.
+    #[arg(long, value_name = "R", default_value_t = 3.0)]
+    pub range_mm: f64,
+
+    /// Restarts of each fit's hyper-parameter searches (the fits are `pih train`'s default,
+    /// `--kernel auto`, and so is this default).
+    #[arg(long, value_name = "R", default_value_t = pih_lab::train::AUTO_RESTARTS)]
+    pub restarts: u64,
+
+    /// Seed of the source collection and of the fits (the target's and held-out seeds are
+    /// derived from it).
+    #[arg(long, value_name = "S", default_value_t = 1)]
+    pub seed: u64,
+
+    /// Worker threads (default: one per core). The results do not depend on it.
+    #[arg(long, value_name = "T",
+          value_parser = clap::value_parser!(u64).range(1..=1024))]
+    pub threads: Option<u64>,
+
+    /// Output folder.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+}
+
 /// Arguments of `pih learning-curve`.
 #[derive(Debug, Args)]
 pub struct LearningCurveArgs {
@@ -524,6 +594,12 @@ pub struct TrainArgs {
     #[arg(long, value_name = "N", default_value_t = pih_lab::train::DEFAULT_MAX_ROWS as u64,
           value_parser = clap::value_parser!(u64).range(10..=20_000))]
     pub max_rows: u64,
+
+    /// A model of another cell (its model.json, from `pih train`) to adapt from: the models
+    /// then see its predictions beside each signature and learn from --data how far to trust
+    /// them, so that a few signatures of this cell suffice. Its feature set must be --features.
+    #[arg(long, value_name = "FILE")]
+    pub prior_model: Option<PathBuf>,
 }
 
 /// Arguments of `pih importance`.

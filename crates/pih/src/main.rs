@@ -40,6 +40,7 @@ fn main() -> ExitCode {
         Command::Collect(args) => commands::collect::run(args),
         Command::Merge(args) => commands::collect::run_merge(args),
         Command::LearningCurve(args) => commands::curve::run(args),
+        Command::AdaptationCurve(args) => commands::adapt::run(args),
         Command::Convergence(args) => commands::convergence::run(args),
         Command::Train(args) => commands::learn::run_train(args),
         Command::Importance(args) => commands::learn::run_importance(args),

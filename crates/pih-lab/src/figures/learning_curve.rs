@@ -4,6 +4,7 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use super::curves::{panel, series};
 use super::{AXIS_COLORS, DrawResult, FONT, Figure, span};
 use crate::curve::{CurvePoint, CurveReport};
 use crate::train::Scores;
@@ -38,7 +39,7 @@ impl Figure for LearningCurveFigure<'_> {
         let sizes = r.points.iter().map(|q| q.episodes as f64);
         let lo = sizes.clone().fold(f64::INFINITY, f64::min).max(1.0);
         let hi = sizes.fold(1.0_f64, f64::max).max(lo * 2.0);
-        let x_range = (lo / 1.2..hi * 1.2).log_scale();
+        let x_range = lo / 1.2..hi * 1.2;
         let accuracy: [Metric; 2] = [(|s| s.accuracy_x, "x"), (|s| s.accuracy_y, "y")];
         let rmse: [Metric; 2] = [(|s| s.rmse_x_mm, "x"), (|s| s.rmse_y_mm, "y")];
         for (area, metrics, label, is_accuracy) in [
@@ -58,22 +59,13 @@ impl Figure for LearningCurveFigure<'_> {
                 let s = span(values.iter().copied(), 0.05);
                 s.start.max(0.0)..s.end
             };
-            let mut chart = ChartBuilder::on(area)
-                .margin(20)
-                .x_label_area_size(50)
-                .y_label_area_size(80)
-                .build_cartesian_2d(x_range.clone(), y_range)?;
-            chart
-                .configure_mesh()
-                .x_desc("episodes collected (log)")
-                .y_desc(label)
-                .x_labels(6)
-                .max_light_lines(1)
-                .x_label_formatter(&|v: &f64| format!("{v:.0}"))
-                .label_style((FONT, 18))
-                .axis_desc_style((FONT, 20))
-                .light_line_style(RGBColor(235, 235, 235))
-                .draw()?;
+            let mut chart = panel(
+                area,
+                x_range.clone(),
+                y_range,
+                "episodes collected (log)",
+                label,
+            )?;
             for (collection, color) in [("random", AXIS_COLORS[0]), ("active", AXIS_COLORS[2])] {
                 for (axis, (f, axis_name)) in metrics.iter().enumerate() {
                     let pts: Vec<(f64, f64)> = r
@@ -82,24 +74,8 @@ impl Figure for LearningCurveFigure<'_> {
                         .filter(|q: &&CurvePoint| q.collection == collection)
                         .filter_map(|q| q.scores.map(|s| (q.episodes as f64, f(&s))))
                         .collect();
-                    // x: full colour and circles; y: lighter and triangles.
-                    let c: RGBAColor = if axis == 0 {
-                        color.to_rgba()
-                    } else {
-                        color.mix(0.55)
-                    };
-                    let stroke = c.stroke_width(line_width + 1);
-                    chart
-                        .draw_series(LineSeries::new(pts.clone(), stroke))?
-                        .label(format!("{collection}, {axis_name}"))
-                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], stroke));
-                    if axis == 0 {
-                        chart.draw_series(pts.iter().map(|&p| Circle::new(p, 5, c.filled())))?;
-                    } else {
-                        chart.draw_series(
-                            pts.iter().map(|&p| TriangleMarker::new(p, 6, c.filled())),
-                        )?;
-                    }
+                    let label = format!("{collection}, {axis_name}");
+                    series(&mut chart, pts, color, axis, label, line_width)?;
                 }
             }
             chart

@@ -5,8 +5,10 @@
 //! the regressors' intervals), [`creep`] (eq. (2)'s creep against the bounded variant over a long
 //! attempt).
 
+pub mod adaptation;
 pub mod convergence;
 pub mod creep;
+mod curves;
 pub mod envelope;
 pub mod force;
 pub mod importance;

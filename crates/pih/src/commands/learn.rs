@@ -33,7 +33,12 @@ pub fn run_train(args: &TrainArgs) -> Result<String, CliError> {
         max_rows: args.max_rows as usize,
     }
     .check()?;
-    let trained = train::train(&args.data, &params)?;
+    let prior = args
+        .prior_model
+        .as_deref()
+        .map(train::Prior::read)
+        .transpose()?;
+    let trained = train::train_with(&args.data, &params, prior.as_ref())?;
     train::write(&args.out, &trained)?;
     Ok(summary(&trained.metrics, &args.out))
 }
@@ -91,9 +96,15 @@ fn summary(m: &Metrics, out: &Path) -> String {
             .collect::<Vec<_>>()
             .join("/")
     };
+    let prior = m.prior.as_ref().map_or(String::new(), |p| {
+        format!(
+            "adapted from {} ({} rows); the prior alone: accuracy x {:.3}, y {:.3}; rmse x {:.3} mm, y {:.3} mm\n",
+            p.model, p.n_train, p.scores.accuracy_x, p.scores.accuracy_y, p.scores.rmse_x_mm, p.scores.rmse_y_mm
+        )
+    });
     format!(
         "{} rows: {} used, {} inserted and {} unconverged left out ({} incomplete)\n\
-         {subsample}{} split: {} train, {} test\n\
+         {subsample}{prior}{} split: {} train, {} test\n\
          models: {chosen}\n\
          accuracy x {:.3}, y {:.3}; rmse x {:.3} mm, y {:.3} mm; direction accuracy x {:.3}, y {:.3}\n\
          50/90/95 % intervals hold x {}, y {}; classifier ECE x {:.3}, y {:.3}\n\

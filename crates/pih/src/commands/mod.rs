@@ -1,6 +1,7 @@
 //! One module per command: each turns its clap arguments into the library's typed parameters,
 //! calls `pih_lab`, and words the result for standard output.
 
+pub mod adapt;
 pub mod bench;
 pub mod cell;
 pub mod collect;

@@ -51,7 +51,7 @@ fn train_writes_the_model_and_metrics_and_is_deterministic() {
     let text = train(&dir.join("a"), &[]);
     assert!(text.contains("accuracy x"), "{text}");
     let m = json(&dir.join("a/metrics.json"));
-    assert_eq!(m["schema_version"], 2);
+    assert_eq!(m["schema_version"], 3);
     // The default chooses per model among 2 kernels x 2 scalings by cross-validation, and
     // says what every candidate scored.
     assert_eq!(m["kernel"], "auto");
@@ -276,4 +276,155 @@ fn bad_train_flags_are_one_line_usage_errors() {
     assert!(e.contains("--folds"), "{e}");
     let e = input_error(&["train", "--data", c, "--out", o, "--features", "half"]);
     assert!(e.contains("full") && e.contains("reduced"), "{e}");
+}
+
+#[test]
+fn train_adapts_from_a_prior_model_and_the_adaptation_curve_runs() {
+    let dir = scratch(module_path!(), "prior");
+    train(&dir.join("p"), &[]);
+    let prior = dir.join("p/model.json");
+    // Another cell: more friction, an arm softer along y.
+    let other = dir.join("other.toml");
+    fs::write(
+        &other,
+        "[trajectory]\nduration = 16.0\n[contact]\nfriction = 0.3\n\
+         [realism.robot]\nstiffness_ratio = [1.0, 0.8, 1.0]\n",
+    )
+    .unwrap();
+    let target = dir.join("target");
+    ok(&[
+        "collect",
+        "--controller",
+        "nonlinear",
+        "--episodes",
+        "40",
+        "--config",
+        s(&other),
+        "--out",
+        s(&target),
+    ]);
+    let adapted = dir.join("a");
+    let text = ok(&[
+        "train",
+        "--data",
+        s(&target),
+        "--prior-model",
+        s(&prior),
+        "--kernel",
+        "isotropic",
+        "--restarts",
+        "0",
+        "--out",
+        s(&adapted),
+    ]);
+    assert!(
+        text.contains("adapted from") && text.contains("the prior alone"),
+        "{text}"
+    );
+    let m = json(&adapted.join("metrics.json"));
+    assert_eq!(m["prior"]["model"], s(&prior));
+    assert!(m["prior"]["n_train"].as_u64().unwrap() > 50, "{m}");
+    assert!(
+        m["prior"]["scores"]["rmse_x_mm"]
+            .as_f64()
+            .unwrap()
+            .is_finite()
+    );
+    // The adapted file carries its prior, whole, and is version 2; the prior's file stays 1.
+    let model = json(&adapted.join("model.json"));
+    assert_eq!(model["schema_version"], 2);
+    assert_eq!(model["prior"], json(&prior));
+    assert_eq!(json(&prior)["schema_version"], 1);
+    // Its models take the six wrench features and the prior's two predictions.
+    assert_eq!(
+        model["regressor_x"]["x_train_scaled"]["n_cols"].as_u64(),
+        Some(8)
+    );
+    let p: serde_json::Value = serde_json::from_str(&ok(&[
+        "predict",
+        "--model",
+        s(&adapted.join("model.json")),
+        "--wrench",
+        "-1,0,-20,0,0.1,0",
+        "--json",
+    ]))
+    .unwrap();
+    assert!(p["ex_mm"].as_f64().unwrap().is_finite(), "{p}");
+
+    // A prior of another feature set, and a missing one: one-line input errors.
+    train(
+        &dir.join("r"),
+        &["--features", "reduced", "--kernel", "isotropic"],
+    );
+    let e = input_error(&[
+        "train",
+        "--data",
+        s(&target),
+        "--prior-model",
+        s(&dir.join("r/model.json")),
+        "--out",
+        s(&dir.join("x")),
+    ]);
+    assert!(e.contains("feature set") && e.contains("--features"), "{e}");
+    let e = input_error(&[
+        "train",
+        "--data",
+        s(&target),
+        "--prior-model",
+        "/nonexistent/model.json",
+        "--out",
+        s(&dir.join("x")),
+    ]);
+    assert!(e.contains("cannot read the model file"), "{e}");
+
+    // The adaptation curve, small: two cells given as configuration files.
+    let source = dir.join("short.toml");
+    fs::write(&source, "[trajectory]\nduration = 16.0\n").unwrap();
+    let curve = dir.join("curve");
+    let text = ok(&[
+        "adaptation-curve",
+        "--source",
+        s(&source),
+        "--target",
+        s(&other),
+        "--controller",
+        "nonlinear",
+        "--source-episodes",
+        "40",
+        "--target-episodes",
+        "24",
+        "--heldout",
+        "12",
+        "--sizes",
+        "12,24",
+        "--repeats",
+        "1",
+        "--out",
+        s(&curve),
+    ]);
+    assert!(
+        text.contains("prior alone") && text.contains("24 episodes, adapted"),
+        "{text}"
+    );
+    let r = json(&curve.join("adaptation.json"));
+    assert_eq!(r["source"], "short");
+    assert_eq!(r["target"], "other");
+    assert_eq!(r["points"].as_array().unwrap().len(), 2);
+    assert!(r["reference"]["rmse_x_mm"].as_f64().unwrap().is_finite());
+    assert_eq!(json(&curve.join("prior/model.json"))["schema_version"], 1);
+    assert!(
+        fs::read_to_string(curve.join("adaptation.csv"))
+            .unwrap()
+            .starts_with("model,episodes")
+    );
+    assert_png(&curve.join("adaptation.png"));
+    assert_svg(&curve.join("adaptation.svg"));
+    let e = input_error(&[
+        "adaptation-curve",
+        "--sizes",
+        "50,25",
+        "--out",
+        s(&dir.join("y")),
+    ]);
+    assert!(e.contains("sizes") && e.contains("increasing"), "{e}");
 }
