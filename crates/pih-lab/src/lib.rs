@@ -25,6 +25,7 @@ pub mod collect;
 pub mod config;
 pub mod convergence;
 pub mod creep;
+pub mod design;
 pub mod curve;
 pub mod error;
 pub mod figures;

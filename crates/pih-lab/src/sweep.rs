@@ -172,18 +172,37 @@ pub fn attempt(params: &SweepParams, i: u64) -> SweepRecord {
     record(judge(&cfg, name, &draw, peak_fz, &outcome))
 }
 
-/// The bound of an attempt and its peak against it.
-fn judge(
-    cfg: &Valid<TestBedConfig>,
+/// The theory's bound on the peak sensed f_z of one attempt, N, and its parts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TheoryBound {
+    /// The loop model's peak (`bounds::LoopModel`), N.
+    pub model_n: f64,
+    /// The body's impact on the stiffest contact, N.
+    pub impact_n: f64,
+    /// [`NOISE_SIGMAS`] standard deviations of the sensor's f_z noise, N.
+    pub noise_n: f64,
+    /// (Linear controller) the kick of the largest command step noise can cause, N.
+    pub kick_n: f64,
+}
+
+impl TheoryBound {
+    /// The bound: the model's peak plus the impact, the noise and the kick, N.
+    pub fn total(&self) -> f64 {
+        self.model_n + self.impact_n + self.noise_n + self.kick_n
+    }
+}
+
+/// The bound the theory predicts for an attempt of controller `name` on `cfg` (its robot
+/// stiffness on z and approach speed as drawn in `draw`) lasting `cycles` control cycles.
+pub fn theory_bound(
+    cfg: &TestBedConfig,
     name: ControllerName,
     draw: &Draw,
-    peak_fz: f64,
-    outcome: &pih_control::Outcome,
-) -> Verdict {
+    cycles: usize,
+) -> TheoryBound {
     let dt = cfg.timing.dt;
     let step = draw.speed_m_s * dt;
     let k_s = draw.stiffness_n_m;
-    let cycles = (cfg.trajectory.duration / dt).ceil() as usize;
     let model = LoopModel {
         stiffness: k_s,
         step,
@@ -200,20 +219,43 @@ fn judge(
             model.bounded_nonlinear_peak(&cfg.controllers.bounded_nonlinear)
         }
     };
-    let impact = impact_force(draw.speed_m_s, cfg.body.mass, cfg.face_contact_stiffness());
-    let noise = NOISE_SIGMAS * cfg.sensor.noise_std[2];
+    let impact_n = impact_force(draw.speed_m_s, cfg.body.mass, cfg.face_contact_stiffness());
+    let noise_n = NOISE_SIGMAS * cfg.sensor.noise_std[2];
     // The linear controller turns noise into command steps, which the robot's spring and damper
     // pass to the contact; the nonlinear one's step stays within [0, Δx_r] whatever the force,
     // as does the bounded one's within [-ε/(1-ε) Δx_r, Δx_r], and the stock one does not listen
     // to the sensor.
-    let kick = match name {
+    let kick_n = match name {
         ControllerName::Linear => {
             let l = &cfg.controllers.linear;
-            let step = linear_noise_step(l.gain[2], l.gamma, noise);
+            let step = linear_noise_step(l.gain[2], l.gamma, noise_n);
             command_step_force(step, k_s, cfg.stiffness.translational_damping[2], dt)
         }
         ControllerName::Stock | ControllerName::Nonlinear | ControllerName::BoundedNonlinear => 0.0,
     };
+    TheoryBound {
+        model_n,
+        impact_n,
+        noise_n,
+        kick_n,
+    }
+}
+
+/// The bound of an attempt and its peak against it.
+fn judge(
+    cfg: &Valid<TestBedConfig>,
+    name: ControllerName,
+    draw: &Draw,
+    peak_fz: f64,
+    outcome: &pih_control::Outcome,
+) -> Verdict {
+    let cycles = (cfg.trajectory.duration / cfg.timing.dt).ceil() as usize;
+    let TheoryBound {
+        model_n,
+        impact_n: impact,
+        noise_n: noise,
+        kick_n: kick,
+    } = theory_bound(cfg, name, draw, cycles);
     let ended = outcome
         .safety
         .filter(|e| matches!(e.reaction, Reaction::Retract | Reaction::Stop));

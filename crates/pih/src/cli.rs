@@ -8,6 +8,7 @@ use std::path::PathBuf;
 use clap::{ArgGroup, Args, Parser, Subcommand};
 use pih_control::{Accommodation, ControllerName};
 use pih_insert::{MoveMode, PolicyKind};
+use pih_lab::design::DesignChoice;
 use pih_lab::insert::{DEFAULT_RANGE_MM, DEFAULT_SIGMA_MM, EstimatorKind};
 use pih_lab::train::KernelChoice;
 use pih_learn::features::FeatureSet;
@@ -79,12 +80,79 @@ pub enum Command {
     /// approach speed, misalignment, sensor noise and link delays, each peak force against the
     /// bound the theory predicts (or the safety limit); summary.json, sweep.csv, sweep.png/.svg.
     Sweep(SweepArgs),
+    /// Design the controller (the paper's future work): search the approach speed and the
+    /// gains (γ and K_a linear; K_a and f_sat nonlinear) for the fastest insertion whose peak
+    /// force stays below --max-force over randomized attempts, by Bayesian optimisation against
+    /// a grid; verify the choice on fresh attempts; design.json, design.toml (for --config),
+    /// design_pareto.png/.svg, design_traces.png/.svg.
+    Design(DesignArgs),
     /// Robustness under shift: models trained on one cell (a collection there), evaluated on
     /// others (a collection and insertion trials on each); shift.json, shift.png/.svg.
     Shift(ShiftArgs),
     /// The real cell: `pih cell emulate` puts the simulated test bed behind the MELFA and
     /// Net F/T protocols on loopback, for `--robot melfa://… --ft netft://…` to drive.
     Cell(CellArgs),
+}
+
+/// Arguments of `pih design`.
+#[derive(Debug, Args)]
+pub struct DesignArgs {
+    /// The controller(s) to design; with both, linear and nonlinear are each searched and the
+    /// faster feasible design wins.
+    #[arg(long, value_enum, value_name = "NAME", default_value = "both")]
+    pub controller: DesignChoice,
+
+    /// The limit the peak sensed force must stay below over every attempt, N, in (0, 1000].
+    #[arg(long, value_name = "N")]
+    pub max_force: f64,
+
+    /// The test bed: a configuration file, a preset, or both (see `pih config`); its speed and
+    /// gains are the defaults the design is compared with.
+    #[command(flatten)]
+    pub config: ConfigArgs,
+
+    /// Evaluations of the Bayesian optimisation per controller, 2 to 1000.
+    #[arg(long, value_name = "EVALS", default_value_t = 30)]
+    pub budget: usize,
+
+    /// Points per axis of the baseline grid, 1 to 20 (the grid evaluates its cube).
+    #[arg(long, value_name = "N", default_value_t = 5)]
+    pub grid: usize,
+
+    /// Randomized attempts per evaluated point, 1 to 100000.
+    #[arg(long, value_name = "K", default_value_t = 24)]
+    pub attempts: u64,
+
+    /// Fresh attempts of the final verification of the chosen point (and of the defaults),
+    /// 1 to 1000000.
+    #[arg(long, value_name = "K", default_value_t = 1000)]
+    pub verify_attempts: u64,
+
+    /// The hole estimator's error: each axis of the initial misalignment uniform in ±this, mm,
+    /// in [0, 5].
+    #[arg(long, value_name = "MM", default_value_t = 1.0)]
+    pub estimator_error_mm: f64,
+
+    /// Slowest approach speed searched, mm/s.
+    #[arg(long, value_name = "MM_S", default_value_t = 1.0)]
+    pub min_speed_mm_s: f64,
+
+    /// Fastest approach speed searched, mm/s, at most 35.
+    #[arg(long, value_name = "MM_S", default_value_t = 20.0)]
+    pub max_speed_mm_s: f64,
+
+    /// Seed of every draw (the results do not depend on --threads).
+    #[arg(long, value_name = "S", default_value_t = 1)]
+    pub seed: u64,
+
+    /// Worker threads (default: rayon's). The files written do not depend on it.
+    #[arg(long, value_name = "T",
+          value_parser = clap::value_parser!(u64).range(1..=1024))]
+    pub threads: Option<u64>,
+
+    /// Output folder, created if missing.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
 }
 
 /// Arguments of `pih sweep`.

@@ -48,6 +48,7 @@ fn main() -> ExitCode {
         Command::Vision(args) => commands::vision::run(args),
         Command::Insert(args) => commands::insert::run(args),
         Command::Sweep(args) => commands::sweep::run(args),
+        Command::Design(args) => commands::design::run(args),
         Command::Shift(args) => commands::shift::run(args),
         Command::Cell(args) => commands::cell::run(args),
     };

@@ -7,6 +7,7 @@
 
 pub mod convergence;
 pub mod creep;
+pub mod design;
 pub mod envelope;
 pub mod force;
 pub mod importance;

@@ -7,6 +7,7 @@ pub mod collect;
 pub mod config;
 pub mod convergence;
 pub mod curve;
+pub mod design;
 pub mod insert;
 pub mod learn;
 pub mod predict;

@@ -1,0 +1,116 @@
+//! `pih design`: designing the controller (issue 16).
+
+use std::fmt::Write as _;
+use std::time::Instant;
+
+use pih_core::Validate;
+use pih_lab::design::{DesignParams, Evaluation, design};
+
+use crate::cli::DesignArgs;
+use crate::error::CliError;
+use crate::progress::Bars;
+
+fn seconds(v: Option<f64>) -> String {
+    v.map_or_else(|| "-".to_string(), |v| format!("{v:.2} s"))
+}
+
+fn evaluations(v: Option<usize>) -> String {
+    v.map_or_else(|| "not reached".to_string(), |n| n.to_string())
+}
+
+fn line(text: &mut String, label: &str, e: &Evaluation) {
+    let _ = writeln!(
+        text,
+        "  {label:<9} {}: success {}/{} ({:.1} %), time per insertion {}, mean insertion {}, \
+         contact {}, convergence {}, peak force {:.2} N (mean {:.2} N), peak f_z {:.2} N \
+         against the theory's {:.2} N",
+        e.point.describe(),
+        e.successes,
+        e.attempts,
+        100.0 * e.success_rate,
+        seconds(e.time_per_insertion_s),
+        seconds(e.mean_time_to_insertion_s),
+        seconds(e.mean_time_to_contact_s),
+        seconds(e.mean_time_to_convergence_s),
+        e.peak_force_n,
+        e.mean_peak_force_n,
+        e.peak_fz_n,
+        e.bound_n,
+    );
+}
+
+/// Runs the command; returns the text for standard output.
+pub fn run(args: &DesignArgs) -> Result<String, CliError> {
+    let config = crate::input::load_config(&args.config)?;
+    let params = DesignParams {
+        budget: args.budget,
+        grid: args.grid,
+        attempts: args.attempts,
+        verify_attempts: args.verify_attempts,
+        seed: args.seed,
+        estimator_error_mm: args.estimator_error_mm,
+        speed_m_s: [args.min_speed_mm_s * 1e-3, args.max_speed_mm_s * 1e-3],
+        ..DesignParams::new(*config, args.controller, args.max_force)
+    }
+    .check()?;
+    let threads = args.threads.map(|t| t as usize);
+    let started = Instant::now();
+    let report = design(
+        &params,
+        args.config.config.as_deref(),
+        &args.out,
+        threads,
+        &Bars,
+    )?;
+    let wall = started.elapsed().as_secs_f64();
+    let mut text = String::new();
+    let _ = writeln!(
+        text,
+        "design for a peak force below {} N: {} attempts per point, {} to verify ({wall:.0} s)",
+        params.max_force_n, params.attempts, params.verify_attempts
+    );
+    for s in &report.searches {
+        let _ = writeln!(
+            text,
+            "  {:<9} grid: {} evaluations, best {}; Bayesian optimisation: {} evaluations, best \
+             {}; to within {:.0} % of the grid's best: grid {}, BO {}",
+            s.space.controller.as_str(),
+            s.grid_evaluations,
+            seconds(s.grid_best_s),
+            s.bayes.len(),
+            seconds(s.bayes_best_s),
+            100.0 * pih_lab::design::TARGET_FRACTION,
+            evaluations(s.grid_evaluations_to_target),
+            evaluations(s.bayes_evaluations_to_target),
+        );
+    }
+    match &report.verified {
+        Some(v) => {
+            line(&mut text, "chosen", v);
+            if let Some(d) = report.defaults_of(v.point.controller) {
+                line(&mut text, "defaults", d);
+            }
+        }
+        None => {
+            let _ = writeln!(
+                text,
+                "  no point kept the peak force below {} N on the verification attempts \
+                 ({} tried): raise --max-force, --budget or --grid",
+                params.max_force_n,
+                report.verifications.len()
+            );
+        }
+    }
+    for d in &report.defaults_verified {
+        if report.chosen.is_none_or(|c| c.controller != d.point.controller) {
+            line(&mut text, "defaults", d);
+        }
+    }
+    let files: Vec<String> = report
+        .written
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect();
+    let _ = writeln!(text, "wrote {}", files.join(", "));
+    Ok(text)
+}
