@@ -34,7 +34,7 @@ use serde::{Deserialize, Serialize};
 
 use super::space::DesignPoint;
 use crate::progress::Task;
-use crate::sweep::{Draw, MAX_DRAWS, SweepParams, SweepRanges, draw, theory_bound};
+use crate::sweep::{Draw, SweepParams, SweepRanges, draw, theory_bound};
 
 /// The test bed and the policy every point of a design is evaluated on.
 #[derive(Debug, Clone)]
@@ -103,10 +103,13 @@ pub struct Evaluation {
     pub converged: u64,
     /// Mean time to insertion over the successful attempts, s.
     pub mean_time_to_insertion_s: Option<f64>,
-    /// The objective: time spent per successful insertion, the summed length of all attempts
-    /// over the successes, s (the mean time to insertion when all succeed; failures cost their
-    /// whole length). None without a success.
+    /// Time spent per successful insertion, the summed length of all attempts over the
+    /// successes, s (the mean time to insertion when all succeed; failures cost their whole
+    /// length). None without a success.
     pub time_per_insertion_s: Option<f64>,
+    /// The objective the searches minimise, s: `time_per_insertion_s`, or without a success the
+    /// policy's time limit (what a failed attempt may cost).
+    pub objective_s: f64,
     /// Largest peak sensed force magnitude over the attempts, N: the constraint.
     pub peak_force_n: f64,
     /// Mean of the attempts' peak force magnitudes, N.
@@ -123,14 +126,16 @@ pub struct Evaluation {
     pub outcomes: BTreeMap<String, u64>,
     /// Mean length of an attempt from the start of the approach, s.
     pub mean_duration_s: f64,
+    /// Why the first attempt that could not run did not (validation's or the simulation's
+    /// one-line reason).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub first_error: Option<String>,
 }
 
 impl Evaluation {
-    /// The objective the search minimises, s: [`Evaluation::time_per_insertion_s`], or without a
-    /// success the summed length of the attempts over half a success (a finite penalty).
+    /// The objective the search minimises, s ([`Evaluation::objective_s`]).
     pub fn objective(&self) -> f64 {
-        self.time_per_insertion_s
-            .unwrap_or(2.0 * self.attempts as f64 * self.mean_duration_s)
+        self.objective_s
     }
 }
 
@@ -167,8 +172,10 @@ impl MisalignmentPredictor for Oracle {
     }
 }
 
-/// The configuration of attempt `stream` of `point`: the draw, then the configuration validation
-/// accepted (redrawing as the sweep does), or why none was accepted.
+/// The configuration of attempt `stream` of `point`: the draw, then the configuration if
+/// validation accepts it, or why not. Unlike the sweep, a refused draw is not drawn again: a point
+/// that validation refuses on part of the cell's range (an approach too fast for its stiffest
+/// contact, a gain unstable on its stiffest robot) fails there.
 fn configure(
     bench: &Bench,
     point: &DesignPoint,
@@ -187,19 +194,8 @@ fn configure(
     };
     let mut rng = ChaCha8Rng::seed_from_u64(bench.seed);
     rng.set_stream(stream);
-    let mut refused = 0;
-    loop {
-        let (d, cfg) = draw(&params, &mut rng);
-        match cfg.check() {
-            Ok(c) => return (d, Ok(c)),
-            Err(e) => {
-                refused += 1;
-                if refused >= MAX_DRAWS {
-                    return (d, Err(e.to_string()));
-                }
-            }
-        }
-    }
+    let (d, cfg) = draw(&params, &mut rng);
+    (d, cfg.check().map_err(|e| e.to_string()))
 }
 
 /// Runs attempt `stream` of `point`; with `trace`, also returns its sensed force magnitude (the
@@ -355,6 +351,11 @@ pub fn summarize(bench: &Bench, point: &DesignPoint, records: &[AttemptRecord]) 
             .count() as u64,
         mean_time_to_insertion_s: mean(records.iter().filter_map(|r| r.time_to_insertion_s)),
         time_per_insertion_s: (successes > 0).then(|| total / successes as f64),
+        objective_s: if successes > 0 {
+            total / successes as f64
+        } else {
+            bench.policy.time_limit
+        },
         peak_force_n,
         mean_peak_force_n: mean(records.iter().map(|r| r.peak_force_n)).unwrap_or(0.0),
         peak_fz_n: max(|r| r.peak_fz_n),
@@ -362,6 +363,7 @@ pub fn summarize(bench: &Bench, point: &DesignPoint, records: &[AttemptRecord]) 
         within_bound: records.iter().filter(|r| r.peak_fz_n <= r.bound_n).count() as u64,
         feasible: successes > 0 && peak_force_n < bench.max_force_n,
         outcomes,
+        first_error: records.iter().find_map(|r| r.error.clone()),
         mean_duration_s: if attempts > 0 {
             total / attempts as f64
         } else {

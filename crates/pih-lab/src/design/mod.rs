@@ -123,6 +123,12 @@ impl DesignParams {
         }
     }
 
+    /// The speeds searched, m/s: `speed_m_s` with its upper end cut to [`fastest_speed`].
+    pub fn speeds(&self) -> [f64; 2] {
+        let [lo, hi] = self.speed_m_s;
+        [lo, fastest_speed(&self.config, &self.ranges(), lo, hi).unwrap_or(lo)]
+    }
+
     /// The ranges of the draws around the configuration: robot stiffness on z × [0.8, 1.25],
     /// its damping ratio × [0.8, 1.25], the contact's foundation modulus × [0.5, 2], the
     /// sensor's f_z noise in [0, 2×] the configured one, link delays up to one cycle more than
@@ -179,8 +185,50 @@ impl Validate for DesignParams {
         )?;
         self.policy.validate()?;
         self.policy.signature.check_period(self.config.timing.dt)?;
-        check_ranges(&self.ranges())
+        let ranges = self.ranges();
+        check_ranges(&ranges)?;
+        ensure(
+            fastest_speed(&self.config, &ranges, lo, hi).is_some(),
+            "speed",
+            format!("[{}, {}] mm/s", lo * 1e3, hi * 1e3),
+            "a slowest speed the test bed accepts on its stiffest contact and robot (lower \
+             --min-speed-mm-s, or soften the contact)",
+        )
     }
+}
+
+/// The fastest approach speed, m/s, at most `high`, that validation accepts on the hardest cell of
+/// `ranges` around `config` (its stiffest robot and contact, its longest delays): the impact of
+/// the body on the contact and the rise the safety monitor cannot see must stay under its force
+/// limit. None when even `low` is refused.
+pub fn fastest_speed(config: &TestBedConfig, ranges: &SweepRanges, low: f64, high: f64) -> Option<f64> {
+    let mut cfg = *config;
+    let k = ranges.stiffness[1];
+    cfg.stiffness.translational = [k; 3];
+    let zeta = ranges.damping_ratio[1];
+    cfg.stiffness.translational_damping = [2.0 * zeta * (k * cfg.body.mass).sqrt(); 3];
+    cfg.contact.foundation_modulus = ranges.foundation_modulus[1];
+    cfg.timing.sensor_delay = ranges.max_delay;
+    cfg.timing.command_delay = ranges.max_delay;
+    // Only the speed's own refusals count: another field's is not the speed's to fix.
+    let accepts = |v: f64| {
+        let mut c = cfg;
+        c.trajectory.speed = v;
+        c.trajectory.duration = (c.trajectory.start_height / v + 5.0).min(3600.0);
+        c.check().map_or_else(|e| e.field != "trajectory.speed", |_| true)
+    };
+    if accepts(high) {
+        return Some(high);
+    }
+    if !accepts(low) {
+        return None;
+    }
+    let (mut lo, mut hi) = (low, high);
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if accepts(mid) { lo = mid } else { hi = mid }
+    }
+    Some(lo)
 }
 
 /// The ranges as the sweep checks them.
@@ -223,7 +271,7 @@ pub fn design(
     let mut searches = Vec::new();
     for (c, &name) in controllers.iter().enumerate() {
         task.message(&format!("{}: grid and Bayesian optimisation", name.as_str()));
-        let space = SearchSpace::new(name, params.speed_m_s);
+        let space = SearchSpace::new(name, params.speeds());
         let defaults_point = DesignPoint::of_config(&params.config, name);
         let (defaults, grid, bayes) = pool.install(|| {
             let d = evaluate::evaluate(&bench, &defaults_point, 0..params.attempts, task);

@@ -142,7 +142,12 @@ fn next_point(
 ) -> Option<[f64; DIM]> {
     let x = Matrix::from_rows(xs).ok()?;
     let y: Vec<f64> = evals.iter().map(|e| log_clamped(e.objective())).collect();
-    let c: Vec<f64> = evals.iter().map(|e| log_clamped(e.peak_force_n)).collect();
+    // A point that could not run (validation refused it) counts as four times the limit: far
+    // out, without the jump an infinite peak would put in the model.
+    let c: Vec<f64> = evals
+        .iter()
+        .map(|e| log_clamped(e.peak_force_n.min(4.0 * max_force_n)))
+        .collect();
     let objective = fit(&x, &y, seed)?;
     let constraint = fit(&x, &c, seed ^ 1)?;
     let best = evals

@@ -7,6 +7,7 @@ mod cli;
 mod collect;
 mod common;
 mod deploy;
+mod design;
 mod hostile;
 mod insert;
 mod learn;
