@@ -66,7 +66,10 @@ mod tests {
     #[test]
     fn expected_improvement_matches_hand_computed_values() {
         // z = 0: (best − μ) Φ(0) + σ φ(0) = σ / √(2π).
-        close(expected_improvement(1.0, 2.0, 1.0), 2.0 / (2.0 * std::f64::consts::PI).sqrt());
+        close(
+            expected_improvement(1.0, 2.0, 1.0),
+            2.0 / (2.0 * std::f64::consts::PI).sqrt(),
+        );
         // μ = 0, σ = 1, best = 1: z = 1, Φ(1) = 0.841344746068543, φ(1) = 0.241970724519143.
         close(
             expected_improvement(0.0, 1.0, 1.0),
@@ -86,9 +89,15 @@ mod tests {
 
     #[test]
     fn probability_of_feasibility_is_phi_of_the_margin() {
-        close(probability_of_feasibility(10.0, 5.0, 15.0), 0.841344746068543);
+        close(
+            probability_of_feasibility(10.0, 5.0, 15.0),
+            0.841344746068543,
+        );
         close(probability_of_feasibility(15.0, 5.0, 15.0), 0.5);
-        close(probability_of_feasibility(20.0, 2.5, 15.0), 0.022750131948179);
+        close(
+            probability_of_feasibility(20.0, 2.5, 15.0),
+            0.022750131948179,
+        );
         close(probability_of_feasibility(14.0, 0.0, 15.0), 1.0);
         close(probability_of_feasibility(15.0, 0.0, 15.0), 0.0);
         // The product, and the probability alone before anything feasible is known.

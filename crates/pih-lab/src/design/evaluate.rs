@@ -230,7 +230,15 @@ pub fn run_attempt(
             return (record, samples);
         }
     };
-    match policy_attempt(bench, point.controller, &cfg, &draw, stream, trace, &mut samples) {
+    match policy_attempt(
+        bench,
+        point.controller,
+        &cfg,
+        &draw,
+        stream,
+        trace,
+        &mut samples,
+    ) {
         Ok(r) => record = AttemptRecord { stream, ..r },
         Err(e) => record.error = Some(crate::error::one_line(&e.to_string())),
     }

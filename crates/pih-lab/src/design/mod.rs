@@ -126,7 +126,10 @@ impl DesignParams {
     /// The speeds searched, m/s: `speed_m_s` with its upper end cut to [`fastest_speed`].
     pub fn speeds(&self) -> [f64; 2] {
         let [lo, hi] = self.speed_m_s;
-        [lo, fastest_speed(&self.config, &self.ranges(), lo, hi).unwrap_or(lo)]
+        [
+            lo,
+            fastest_speed(&self.config, &self.ranges(), lo, hi).unwrap_or(lo),
+        ]
     }
 
     /// The ranges of the draws around the configuration: robot stiffness on z × [0.8, 1.25],
@@ -162,13 +165,23 @@ impl Validate for DesignParams {
             "a force in (0, 1000] N",
         )?;
         let b = self.budget;
-        ensure((2..=1000).contains(&b), "budget", b, "2 to 1000 evaluations")?;
+        ensure(
+            (2..=1000).contains(&b),
+            "budget",
+            b,
+            "2 to 1000 evaluations",
+        )?;
         let g = self.grid;
         ensure((1..=20).contains(&g), "grid", g, "1 to 20 points per axis")?;
         let a = self.attempts;
         ensure((1..=100_000).contains(&a), "attempts", a, "1 to 100000")?;
         let v = self.verify_attempts;
-        ensure((1..=1_000_000).contains(&v), "verify_attempts", v, "1 to 1000000")?;
+        ensure(
+            (1..=1_000_000).contains(&v),
+            "verify_attempts",
+            v,
+            "1 to 1000000",
+        )?;
         let e = self.estimator_error_mm;
         ensure(
             e.is_finite() && (0.0..=5.0).contains(&e),
@@ -201,7 +214,12 @@ impl Validate for DesignParams {
 /// `ranges` around `config` (its stiffest robot and contact, its longest delays): the impact of
 /// the body on the contact and the rise the safety monitor cannot see must stay under its force
 /// limit. None when even `low` is refused.
-pub fn fastest_speed(config: &TestBedConfig, ranges: &SweepRanges, low: f64, high: f64) -> Option<f64> {
+pub fn fastest_speed(
+    config: &TestBedConfig,
+    ranges: &SweepRanges,
+    low: f64,
+    high: f64,
+) -> Option<f64> {
     let mut cfg = *config;
     let k = ranges.stiffness[1];
     cfg.stiffness.translational = [k; 3];
@@ -215,7 +233,8 @@ pub fn fastest_speed(config: &TestBedConfig, ranges: &SweepRanges, low: f64, hig
         let mut c = cfg;
         c.trajectory.speed = v;
         c.trajectory.duration = (c.trajectory.start_height / v + 5.0).min(3600.0);
-        c.check().map_or_else(|e| e.field != "trajectory.speed", |_| true)
+        c.check()
+            .map_or_else(|e| e.field != "trajectory.speed", |_| true)
     };
     if accepts(high) {
         return Some(high);
@@ -270,7 +289,10 @@ pub fn design(
 
     let mut searches = Vec::new();
     for (c, &name) in controllers.iter().enumerate() {
-        task.message(&format!("{}: grid and Bayesian optimisation", name.as_str()));
+        task.message(&format!(
+            "{}: grid and Bayesian optimisation",
+            name.as_str()
+        ));
         let space = SearchSpace::new(name, params.speeds());
         let defaults_point = DesignPoint::of_config(&params.config, name);
         let (defaults, grid, bayes) = pool.install(|| {

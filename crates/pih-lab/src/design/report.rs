@@ -158,7 +158,11 @@ fn table<'a>(table: &'a mut toml::Table, key: &str) -> &'a mut toml::Table {
 
 /// `point` written into `base` (the table of the configuration the design ran on): the
 /// trajectory's speed and the controller's section.
-pub fn config_table(point: &DesignPoint, params: &DesignParams, mut base: toml::Table) -> toml::Table {
+pub fn config_table(
+    point: &DesignPoint,
+    params: &DesignParams,
+    mut base: toml::Table,
+) -> toml::Table {
     table(&mut base, "trajectory").insert("speed".into(), point.speed_m_s.into());
     let controllers = table(&mut base, "controllers");
     match point.controller {
@@ -168,7 +172,10 @@ pub fn config_table(point: &DesignPoint, params: &DesignParams, mut base: toml::
             gain[2] = point.gain;
             linear.insert(
                 "gamma".into(),
-                point.gamma.unwrap_or(params.config.controllers.linear.gamma).into(),
+                point
+                    .gamma
+                    .unwrap_or(params.config.controllers.linear.gamma)
+                    .into(),
             );
             linear.insert(
                 "gain".into(),
@@ -187,7 +194,10 @@ pub fn config_table(point: &DesignPoint, params: &DesignParams, mut base: toml::
             n.insert("f_sat".into(), f_sat.into());
             n.insert(
                 "f_stop".into(),
-                point.f_stop_n.unwrap_or(f_sat + super::space::STOP_MARGIN / point.gain).into(),
+                point
+                    .f_stop_n
+                    .unwrap_or(f_sat + super::space::STOP_MARGIN / point.gain)
+                    .into(),
             );
         }
     }

@@ -10,10 +10,10 @@
 //! starts from a Latin hypercube of [`initial_points`] points. Every random draw comes from
 //! ChaCha8 streams of the design's seed, so a search repeats exactly.
 
+use pih_learn::gpr::{GprModel, GprParams};
 use pih_learn::kernel::{Interval, Rbf};
 use pih_learn::matrix::Matrix;
 use pih_learn::search::SearchParams;
-use pih_learn::gpr::{GprModel, GprParams};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 

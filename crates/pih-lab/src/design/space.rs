@@ -40,7 +40,11 @@ impl Axis {
         } else {
             (value - self.low) / (self.high - self.low)
         };
-        if u.is_finite() { u.clamp(0.0, 1.0) } else { 0.0 }
+        if u.is_finite() {
+            u.clamp(0.0, 1.0)
+        } else {
+            0.0
+        }
     }
 }
 

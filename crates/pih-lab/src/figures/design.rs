@@ -32,7 +32,10 @@ pub fn pareto_front(points: &[(f64, f64)]) -> Vec<(f64, f64)> {
 }
 
 fn xy(e: &Evaluation) -> (f64, f64) {
-    (e.peak_force_n.clamp(0.1, 1e4), e.objective().clamp(0.1, 1e5))
+    (
+        e.peak_force_n.clamp(0.1, 1e4),
+        e.objective().clamp(0.1, 1e5),
+    )
 }
 
 impl Figure for ParetoFigure<'_> {
@@ -222,10 +225,13 @@ mod tests {
 
     #[test]
     fn the_pareto_front_keeps_the_undominated_points() {
-        let p = [(5.0, 10.0), (3.0, 20.0), (4.0, 25.0), (8.0, 5.0), (9.0, 6.0)];
-        assert_eq!(
-            pareto_front(&p),
-            vec![(3.0, 20.0), (5.0, 10.0), (8.0, 5.0)]
-        );
+        let p = [
+            (5.0, 10.0),
+            (3.0, 20.0),
+            (4.0, 25.0),
+            (8.0, 5.0),
+            (9.0, 6.0),
+        ];
+        assert_eq!(pareto_front(&p), vec![(3.0, 20.0), (5.0, 10.0), (8.0, 5.0)]);
     }
 }

@@ -102,7 +102,10 @@ pub fn run(args: &DesignArgs) -> Result<String, CliError> {
         }
     }
     for d in &report.defaults_verified {
-        if report.chosen.is_none_or(|c| c.controller != d.point.controller) {
+        if report
+            .chosen
+            .is_none_or(|c| c.controller != d.point.controller)
+        {
             line(&mut text, "defaults", d);
         }
     }

@@ -40,7 +40,10 @@ fn a_small_design_is_feasible_verified_and_loads_as_a_config() {
     assert_eq!(search["bayes"].as_array().unwrap().len(), 6);
     let grid = search["grid_evaluations"].as_u64().unwrap();
     let bo = search["bayes_evaluations_to_target"].as_u64();
-    assert!(bo.is_some_and(|b| b <= grid), "BO {bo:?} against grid {grid}");
+    assert!(
+        bo.is_some_and(|b| b <= grid),
+        "BO {bo:?} against grid {grid}"
+    );
     for e in search["bayes"].as_array().unwrap() {
         for key in [
             "success_rate",
@@ -62,7 +65,9 @@ fn a_small_design_is_feasible_verified_and_loads_as_a_config() {
     let table: toml::Table = toml::from_str(&text).unwrap();
     let speed = table["trajectory"]["speed"].as_float().unwrap();
     assert_eq!(Some(speed), v["point"]["speed_m_s"].as_f64());
-    let gain = table["controllers"]["linear"]["gain"][2].as_float().unwrap();
+    let gain = table["controllers"]["linear"]["gain"][2]
+        .as_float()
+        .unwrap();
     assert_eq!(Some(gain), v["point"]["gain"].as_f64());
     let sim = dir.join("sim");
     let cfg = out.join("design.toml");
@@ -130,5 +135,8 @@ fn the_design_does_not_depend_on_the_thread_count() {
         );
         read(&out.join("design.json"))
     };
-    assert!(run("1") == run("2"), "design.json differs between 1 and 2 threads");
+    assert!(
+        run("1") == run("2"),
+        "design.json differs between 1 and 2 threads"
+    );
 }
