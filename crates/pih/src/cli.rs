@@ -111,6 +111,11 @@ pub struct DesignArgs {
     #[command(flatten)]
     pub config: ConfigArgs,
 
+    /// The searches keep the peak force of their few attempts per point below (1 − margin) ×
+    /// --max-force, so that the verification's many attempts stay below --max-force; in [0, 0.9].
+    #[arg(long, value_name = "FRACTION", default_value_t = 0.1)]
+    pub margin: f64,
+
     /// Evaluations of the Bayesian optimisation per controller, 2 to 1000.
     #[arg(long, value_name = "EVALS", default_value_t = 30)]
     pub budget: usize,

@@ -13,7 +13,8 @@
 //!
 //! [`design`] runs both searches for each controller asked for, picks the feasible point with the
 //! smallest time per insertion, verifies it on fresh attempts (the next best if the
-//! verification finds its peak at or above the limit, up to [`MAX_VERIFICATIONS`]), verifies the
+//! verification finds its peak at or above the limit, up to [`MAX_VERIFICATIONS`], skipping those
+//! whose search peak the verifications' tails would take past it), verifies the
 //! configuration's own defaults on the same attempts, and writes the files. Results do not
 //! depend on the number of threads. SI units inside; the command line speaks mm/s and N.
 
@@ -68,7 +69,7 @@ impl DesignChoice {
 }
 
 /// Most points verified before a design gives up on finding one whose verification is feasible.
-pub const MAX_VERIFICATIONS: usize = 3;
+pub const MAX_VERIFICATIONS: usize = 5;
 /// First random stream of the verification attempts (the searches use streams from 0).
 pub const VERIFY_STREAM: u64 = 1 << 32;
 /// A search reaches the grid's best when its objective is within this fraction above it.
@@ -85,6 +86,10 @@ pub struct DesignParams {
     pub choice: DesignChoice,
     /// The limit the peak sensed force must stay below, N, in (0, 1000].
     pub max_force_n: f64,
+    /// The searches keep the peak force of their few attempts below (1 − margin)·max_force,
+    /// so that the chosen point's peak over the many more attempts of the verification, whose
+    /// tail reaches further, stays below max_force; in [0, 0.9].
+    pub margin: f64,
     /// Evaluations of the Bayesian optimisation per controller, 2 to 1000.
     pub budget: usize,
     /// Grid points per axis of the baseline, 1 to 20 (its evaluations: the cube of it).
@@ -105,13 +110,14 @@ pub struct DesignParams {
 }
 
 impl DesignParams {
-    /// The defaults for `config`: `budget` 30, `grid` 5, 24 attempts, 1000 verification
+    /// The defaults for `config`: `margin` 0.1, `budget` 30, `grid` 5, 24 attempts, 1000 verification
     /// attempts, seed 1, 1 mm estimator error, 1 to 20 mm/s, the default policy.
     pub fn new(config: TestBedConfig, choice: DesignChoice, max_force_n: f64) -> Self {
         Self {
             config,
             choice,
             max_force_n,
+            margin: 0.1,
             budget: 30,
             grid: 5,
             attempts: 24,
@@ -163,6 +169,13 @@ impl Validate for DesignParams {
             "max_force",
             f,
             "a force in (0, 1000] N",
+        )?;
+        let m = self.margin;
+        ensure(
+            m.is_finite() && (0.0..=0.9).contains(&m),
+            "margin",
+            m,
+            "a fraction in [0, 0.9]",
         )?;
         let b = self.budget;
         ensure(
@@ -278,7 +291,11 @@ pub fn design(
         ranges: params.ranges(),
         policy: params.policy.check()?,
         seed: params.seed,
+        max_force_n: params.max_force_n * (1.0 - params.margin),
+    };
+    let verifier = Bench {
         max_force_n: params.max_force_n,
+        ..bench.clone()
     };
     let controllers = params.choice.controllers();
     let per_controller = params.grid.pow(space::DIM as u32) as u64 + params.budget as u64 + 1;
@@ -315,10 +332,22 @@ pub fn design(
     let verify = VERIFY_STREAM..VERIFY_STREAM + params.verify_attempts;
     let mut verifications = Vec::new();
     let mut chosen = None;
-    for e in candidates.iter().take(MAX_VERIFICATIONS) {
+    // How far a verification's peak went past its search's: candidates whose search peak times
+    // this reaches the limit are skipped.
+    let mut tail = 1.0f64;
+    for e in candidates {
+        if verifications.len() >= MAX_VERIFICATIONS {
+            break;
+        }
+        if e.peak_force_n * tail >= params.max_force_n {
+            continue;
+        }
         task.message(&format!("verifying {}", e.point.describe()));
-        let v = pool.install(|| evaluate::evaluate(&bench, &e.point, verify.clone(), task));
+        let v = pool.install(|| evaluate::evaluate(&verifier, &e.point, verify.clone(), task));
         let ok = v.feasible;
+        if e.peak_force_n > 0.0 {
+            tail = tail.max(v.peak_force_n / e.peak_force_n);
+        }
         verifications.push(v);
         if ok {
             chosen = Some(verifications.len() - 1);
@@ -330,7 +359,7 @@ pub fn design(
         .iter()
         .map(|&name| {
             let p = DesignPoint::of_config(&params.config, name);
-            pool.install(|| evaluate::evaluate(&bench, &p, verify.clone(), task))
+            pool.install(|| evaluate::evaluate(&verifier, &p, verify.clone(), task))
         })
         .collect();
     drop(bar);

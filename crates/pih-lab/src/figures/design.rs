@@ -107,9 +107,9 @@ impl Figure for ParetoFigure<'_> {
                 .legend(move |(x, y)| Circle::new((x + 15, y), 5, color.filled()));
             let d = xy(&s.defaults);
             chart
-                .draw_series([TriangleMarker::new(d, 9, BLACK.stroke_width(line_width))])?
-                .label(format!("{name}: defaults"))
-                .legend(|(x, y)| TriangleMarker::new((x + 15, y), 6, BLACK.stroke_width(2)));
+                .draw_series([TriangleMarker::new(d, 10, color.filled())])?
+                .label(format!("{name}: the configuration's defaults"))
+                .legend(move |(x, y)| TriangleMarker::new((x + 15, y), 6, color.filled()));
         }
         let points: Vec<(f64, f64)> = all.iter().map(|e| xy(e)).collect();
         let front = pareto_front(&points);

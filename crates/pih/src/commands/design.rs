@@ -43,6 +43,7 @@ fn line(text: &mut String, label: &str, e: &Evaluation) {
 pub fn run(args: &DesignArgs) -> Result<String, CliError> {
     let config = crate::input::load_config(&args.config)?;
     let params = DesignParams {
+        margin: args.margin,
         budget: args.budget,
         grid: args.grid,
         attempts: args.attempts,

@@ -95,6 +95,7 @@ fn bad_design_input_is_one_line_naming_the_field() {
         ("--budget", "1", "budget"),
         ("--estimator-error-mm", "9", "estimator_error"),
         ("--max-speed-mm-s", "50", "speed"),
+        ("--margin", "2", "margin"),
     ] {
         let mut args = vec!["design", "--out", s(&out)];
         if flag != "--max-force" {
