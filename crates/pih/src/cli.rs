@@ -150,6 +150,12 @@ pub struct DesignArgs {
     #[arg(long, value_name = "S", default_value_t = 1)]
     pub seed: u64,
 
+    /// Instead of searching: run each controller with the configuration's gains at each of
+    /// these approach speeds (mm/s, comma-separated, e.g. 1,2,5,10,20) on --attempts attempts;
+    /// speeds.json, speeds.csv, speeds.png/.svg.
+    #[arg(long, value_name = "V,...")]
+    pub speeds_mm_s: Option<String>,
+
     /// Worker threads (default: rayon's). The files written do not depend on it.
     #[arg(long, value_name = "T",
           value_parser = clap::value_parser!(u64).range(1..=1024))]

@@ -23,6 +23,7 @@ pub mod evaluate;
 pub mod report;
 pub mod search;
 pub mod space;
+pub mod speeds;
 
 use std::path::{Path, PathBuf};
 

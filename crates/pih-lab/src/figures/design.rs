@@ -219,6 +219,111 @@ impl Figure for TracesFigure<'_> {
     }
 }
 
+/// Each controller across approach speeds: time to the first settled force, time to insertion
+/// and peak force against the speed (mm/s), one panel each.
+pub struct SpeedsFigure<'a> {
+    /// The evaluations, controller by controller.
+    pub evals: &'a [Evaluation],
+    /// The force limit, N.
+    pub max_force_n: f64,
+}
+
+impl Figure for SpeedsFigure<'_> {
+    fn size(&self) -> (u32, u32) {
+        (1800, 650)
+    }
+
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        line_width: u32,
+    ) -> DrawResult<DB> {
+        root.fill(&WHITE)?;
+        let body = root.titled(
+            "Linear against nonlinear across approach speeds (configured gains)",
+            (FONT, 26),
+        )?;
+        let panels = body.split_evenly((1, 3));
+        type Get = fn(&Evaluation) -> Option<f64>;
+        let quantities: [(&str, Get); 3] = [
+            ("time to the first settled force (s)", |e| {
+                e.mean_time_to_convergence_s
+            }),
+            ("time to insertion (s)", |e| e.mean_time_to_insertion_s),
+            ("peak force (N)", |e| {
+                e.peak_force_n.is_finite().then_some(e.peak_force_n)
+            }),
+        ];
+        let xs = span(self.evals.iter().map(|e| e.point.speed_m_s * 1e3), 0.05);
+        let mut names: Vec<&str> = self
+            .evals
+            .iter()
+            .map(|e| e.point.controller.as_str())
+            .collect();
+        names.dedup();
+        for (area, (label, get)) in panels.iter().zip(quantities) {
+            let mut ys: Vec<f64> = self.evals.iter().filter_map(get).collect();
+            if label.starts_with("peak") {
+                ys.push(self.max_force_n);
+            }
+            ys.push(0.0);
+            let yr = span(ys.into_iter(), 0.05);
+            let mut chart = ChartBuilder::on(area)
+                .margin(20)
+                .x_label_area_size(50)
+                .y_label_area_size(70)
+                .build_cartesian_2d(xs.clone(), yr)?;
+            chart
+                .configure_mesh()
+                .x_desc("approach speed (mm/s)")
+                .y_desc(label)
+                .label_style((FONT, 16))
+                .axis_desc_style((FONT, 18))
+                .light_line_style(RGBColor(235, 235, 235))
+                .draw()?;
+            if label.starts_with("peak") {
+                let l = self.max_force_n;
+                chart
+                    .draw_series(LineSeries::new(
+                        [(xs.start, l), (xs.end, l)],
+                        RED.stroke_width(line_width + 1),
+                    ))?
+                    .label(format!("force limit {l} N"))
+                    .legend(|(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 30, y)], RED.stroke_width(3))
+                    });
+            }
+            for name in &names {
+                let color = controller_color(name);
+                let pts: Vec<(f64, f64)> = self
+                    .evals
+                    .iter()
+                    .filter(|e| e.point.controller.as_str() == *name)
+                    .filter_map(|e| get(e).map(|y| (e.point.speed_m_s * 1e3, y)))
+                    .collect();
+                chart
+                    .draw_series(LineSeries::new(
+                        pts.clone(),
+                        color.stroke_width(line_width + 1),
+                    ))?
+                    .label(name.to_string())
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 30, y)], color.stroke_width(3))
+                    });
+                chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))?;
+            }
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperLeft)
+                .background_style(WHITE.mix(0.9))
+                .border_style(BLACK)
+                .label_font((FONT, 16))
+                .draw()?;
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -55,6 +55,9 @@ pub fn run(args: &DesignArgs) -> Result<String, CliError> {
     }
     .check()?;
     let threads = args.threads.map(|t| t as usize);
+    if let Some(list) = &args.speeds_mm_s {
+        return speeds(&params, list, args, threads);
+    }
     let started = Instant::now();
     let report = design(
         &params,
@@ -115,6 +118,68 @@ pub fn run(args: &DesignArgs) -> Result<String, CliError> {
         .iter()
         .map(|p| p.display().to_string())
         .collect();
+    let _ = writeln!(text, "wrote {}", files.join(", "));
+    Ok(text)
+}
+
+/// `--speeds-mm-s`: the controllers across approach speeds.
+fn speeds(
+    params: &pih_core::Valid<DesignParams>,
+    list: &str,
+    args: &DesignArgs,
+    threads: Option<usize>,
+) -> Result<String, CliError> {
+    let bad = || {
+        CliError::usage(
+            "--speeds-mm-s",
+            list,
+            "comma-separated speeds in (0, 50] mm/s, e.g. 1,2,5,10,20",
+        )
+    };
+    let speeds: Vec<f64> = list
+        .split(',')
+        .map(|v| v.trim().parse::<f64>().map_err(|_| bad()))
+        .collect::<Result<_, _>>()?;
+    if speeds
+        .iter()
+        .any(|v| !(v.is_finite() && *v > 0.0 && *v <= 50.0))
+    {
+        return Err(bad());
+    }
+    let si: Vec<f64> = speeds.iter().map(|v| v * 1e-3).collect();
+    let started = Instant::now();
+    let (evals, written) =
+        pih_lab::design::speeds::compare_speeds(params, &si, &args.out, threads, &Bars)?;
+    let mut text = String::new();
+    let _ = writeln!(
+        text,
+        "{} attempts per speed, force limit {} N ({:.0} s)",
+        params.attempts,
+        params.max_force_n,
+        started.elapsed().as_secs_f64()
+    );
+    let _ = writeln!(
+        text,
+        "  controller  speed mm/s  success  convergence  insertion  peak force"
+    );
+    for e in &evals {
+        let _ = writeln!(
+            text,
+            "  {:<10}  {:>10.1}  {:>6.1} %  {:>11}  {:>9}  {:>8.2} N{}",
+            e.point.controller.as_str(),
+            e.point.speed_m_s * 1e3,
+            100.0 * e.success_rate,
+            seconds(e.mean_time_to_convergence_s),
+            seconds(e.mean_time_to_insertion_s),
+            e.peak_force_n,
+            match e.outcomes.get("error") {
+                Some(n) => format!(" ({n} attempts refused by validation)"),
+                None if !e.feasible => " (over the limit)".to_string(),
+                None => String::new(),
+            }
+        );
+    }
+    let files: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
     let _ = writeln!(text, "wrote {}", files.join(", "));
     Ok(text)
 }

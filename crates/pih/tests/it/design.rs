@@ -141,3 +141,37 @@ fn the_design_does_not_depend_on_the_thread_count() {
         "design.json differs between 1 and 2 threads"
     );
 }
+
+#[test]
+fn the_speed_comparison_writes_its_table_and_figure() {
+    let dir = scratch(module_path!(), "speeds");
+    let out = dir.join("speeds");
+    let text = ok(&[
+        "design",
+        "--max-force",
+        "15",
+        "--speeds-mm-s",
+        "1,3",
+        "--attempts",
+        "2",
+        "--out",
+        s(&out),
+    ]);
+    assert!(text.contains("nonlinear"), "{text}");
+    let rows = json(&out.join("speeds.json"));
+    assert_eq!(rows.as_array().unwrap().len(), 4);
+    let csv = String::from_utf8(read(&out.join("speeds.csv"))).unwrap();
+    assert_eq!(csv.lines().count(), 5, "{csv}");
+    assert_png(&out.join("speeds.png"));
+    assert_svg(&out.join("speeds.svg"));
+    let e = input_error(&[
+        "design",
+        "--max-force",
+        "15",
+        "--speeds-mm-s",
+        "1,x",
+        "--out",
+        s(&out),
+    ]);
+    assert!(e.contains("--speeds-mm-s"), "{e}");
+}
