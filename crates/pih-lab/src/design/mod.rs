@@ -344,6 +344,8 @@ pub fn design(
             continue;
         }
         task.message(&format!("verifying {}", e.point.describe()));
+        // The total counted one verification; each further one adds its attempts.
+        task.set_total(total + verifications.len() as u64 * params.verify_attempts);
         let v = pool.install(|| evaluate::evaluate(&verifier, &e.point, verify.clone(), task));
         let ok = v.feasible;
         if e.peak_force_n > 0.0 {
