@@ -27,6 +27,7 @@ pub mod config;
 pub mod convergence;
 pub mod creep;
 pub mod curve;
+pub mod design;
 pub mod error;
 pub mod figures;
 pub mod formats;

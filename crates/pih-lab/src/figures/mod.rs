@@ -9,6 +9,7 @@ pub mod adaptation;
 pub mod convergence;
 pub mod creep;
 mod curves;
+pub mod design;
 pub mod envelope;
 pub mod force;
 pub mod importance;
