@@ -190,8 +190,24 @@ impl ValidGpcParams {
 
     /// Fits the classifier to inputs `x` (one sample a row) and boolean labels.
     pub fn fit(&self, x: &Matrix, labels: &[bool]) -> Result<GpcModel, LearnError> {
+        self.fit_from(x, labels, None)
+    }
+
+    /// [`ValidGpcParams::fit`], the final mode search starting from `mode` (latent values at the
+    /// rows of `x`, e.g. another fit's mode at the same inputs) instead of zero. The mode is the
+    /// same to the Newton tolerance (Ψ is strictly concave); the path to it is shorter. A start
+    /// worse than zero is abandoned for zero.
+    pub(crate) fn fit_from(
+        &self,
+        x: &Matrix,
+        labels: &[bool],
+        mode: Option<&[f64]>,
+    ) -> Result<GpcModel, LearnError> {
         let p = &self.params;
         crate::error::check_len("GPC labels", x.n_rows(), labels.len())?;
+        if let Some(f) = mode {
+            crate::error::check_len("GPC starting mode", x.n_rows(), f.len())?;
+        }
         check_two_classes(labels)?;
         x.check_finite("GPC training inputs")?;
         p.kernel.check(Some(x.n_cols()))?;
@@ -199,10 +215,14 @@ impl ValidGpcParams {
         let xs = scaler.transform(x)?;
         let initial = p.kernel.log_hyper();
         let bounds = p.kernel_bounds.log_bounds(p.kernel.length_scales().len());
+        // Every mode the search found, with its θ: the final mode search starts from the one at
+        // the winning θ.
+        let modes: std::sync::Mutex<Vec<(Vec<f64>, Vec<f64>)>> = Default::default();
         let (theta, report) = if self.search.optimise {
             let (t, r) = search::multi_start(&self.search, &initial, &bounds, || {
                 let mut lap = Laplace::new(&p.kernel, &xs, labels, p.newton.clone());
                 let warm = p.warm_start;
+                let modes = &modes;
                 move |theta: &[f64], grad: &mut [f64]| {
                     if !warm {
                         lap.f_prev = None;
@@ -210,6 +230,10 @@ impl ValidGpcParams {
                     match lap.eval(theta, Some(grad)) {
                         Some(lml) => {
                             grad.iter_mut().for_each(|g| *g = -*g);
+                            modes
+                                .lock()
+                                .expect("no panics while held")
+                                .push((theta.to_vec(), lap.f.clone()));
                             -lml
                         }
                         None => f64::NAN,
@@ -220,8 +244,19 @@ impl ValidGpcParams {
         } else {
             (initial, None)
         };
-        // The final mode from zero, so the model does not depend on the search path beyond θ.
+        // The final mode from the search's mode at the winning θ when exactly one evaluation
+        // was there (which one of several was is up to the threads' timing, so then from
+        // zero), else from the given start or zero. Ψ is strictly concave: the start changes
+        // the Newton path, not the mode (to the Newton tolerance).
+        let modes = modes.into_inner().expect("no panics while held");
+        let mut at_theta = modes.iter().filter(|(t, _)| *t == theta);
+        let searched = match (at_theta.next(), at_theta.next()) {
+            (Some((_, f)), None) => Some(f.clone()),
+            _ => None,
+        };
+        drop(modes);
         let mut lap = Laplace::new(&p.kernel, &xs, labels, p.newton.clone());
+        lap.f_prev = searched.or_else(|| mode.map(<[f64]>::to_vec));
         let lml = lap
             .eval(&theta, None)
             .ok_or(LearnError::NotPositiveDefinite {
@@ -263,6 +298,27 @@ fn check_two_classes(labels: &[bool]) -> Result<(), LearnError> {
         });
     }
     Ok(())
+}
+
+/// The evaluation the hyper-parameter search repeats, for benchmarks and comparisons (e.g.
+/// against scikit-learn's `base_estimator_.log_marginal_likelihood(theta, eval_gradient=True)`):
+/// a function of θ = [ln σ_f², ln ℓ…] that finds the Laplace mode of `labels` at inputs `x` (as
+/// the kernel sees them) and returns the approximate log marginal likelihood, writing its
+/// gradient; `None` where a factorisation fails. With `warm` each mode search starts from the
+/// previous call's mode, as in the search; without, from zero, as scikit-learn's default.
+pub fn lml_evaluator<'a>(
+    kernel: &'a Rbf,
+    x: &'a Matrix,
+    labels: &[bool],
+    warm: bool,
+) -> impl FnMut(&[f64], &mut [f64]) -> Option<f64> + 'a {
+    let mut lap = Laplace::new(kernel, x, labels, NewtonParams::default());
+    move |theta, grad| {
+        if !warm {
+            lap.f_prev = None;
+        }
+        lap.eval(theta, Some(grad))
+    }
 }
 
 /// The Laplace approximation at given hyper-parameters: posterior mode, approximate log marginal
