@@ -28,8 +28,10 @@ use crate::error::LabError;
 use crate::formats::folder;
 use crate::formats::signatures::{self, RowCounts, TrainingData};
 
-/// Layout version of `metrics.json` (2: `kernel`, `selection`, a null `scaling` when chosen).
-pub const SCHEMA_VERSION: u32 = 2;
+/// Layout version of `metrics.json` (2: `kernel`, `selection`, a null `scaling` when chosen;
+/// 3: `selection`'s screen, `screen_rows`, `finalists`, each candidate's `screen` scores and
+/// null full-row scores for a candidate the screen did not pass).
+pub const SCHEMA_VERSION: u32 = 3;
 /// The model file inside a `pih train` folder; `pih insert --models DIR` reads it.
 pub const MODEL_FILE: &str = "model.json";
 /// The metrics file inside a `pih train` folder.
@@ -45,7 +47,8 @@ pub enum KernelChoice {
     /// One length scale per feature (ARD).
     Ard,
     /// Per model, the kernel shape and (unless `--scaling` fixes it) the scaling with the best
-    /// 5-fold cross-validated score on the training rows.
+    /// 5-fold cross-validated score on the training rows (screened on a subsample of 300 of
+    /// them when there are at least 600; see `pih_learn::selection`).
     #[default]
     Auto,
 }

@@ -51,7 +51,7 @@ fn train_writes_the_model_and_metrics_and_is_deterministic() {
     let text = train(&dir.join("a"), &[]);
     assert!(text.contains("accuracy x"), "{text}");
     let m = json(&dir.join("a/metrics.json"));
-    assert_eq!(m["schema_version"], 2);
+    assert_eq!(m["schema_version"], 3);
     // The default chooses per model among 2 kernels x 2 scalings by cross-validation, and
     // says what every candidate scored.
     assert_eq!(m["kernel"], "auto");
@@ -64,7 +64,7 @@ fn train_writes_the_model_and_metrics_and_is_deterministic() {
         let chosen = &cands[sel["chosen"].as_u64().unwrap() as usize];
         let best = cands
             .iter()
-            .map(|c| c["cv_score"].as_f64().unwrap())
+            .filter_map(|c| c["cv_score"].as_f64())
             .fold(f64::INFINITY, f64::min);
         assert!(chosen["cv_score"].as_f64().unwrap() <= best / 0.99, "{sel}");
         assert_eq!(chosen["candidate"]["scaling"], hyper["scaling"], "{sel}");
