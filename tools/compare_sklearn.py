@@ -38,6 +38,12 @@ import sys
 import time
 import warnings
 
+# --speed compares one thread with one thread: the BLAS thread counts must be set before numpy is
+# first imported (here, and in the re-run inside tools/.venv, which inherits them).
+if "--speed" in sys.argv:
+    for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "RAYON_NUM_THREADS"):
+        os.environ[_v] = "1"
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 VENV = os.path.join(HERE, ".venv")
@@ -158,6 +164,96 @@ def grid(out, Xtr, Xte, E, c_rbf, noise_bounds, seed):
     return 0 if ok_rmse and ok_acc else 1
 
 
+def speed(out, Xtr, E, c_rbf, noise_bounds, seed, fixed_gpr, fixed_gpc, evals, repeat):
+    """One thread each: time per log-marginal-likelihood evaluation with gradient at fixed
+    hyper-parameters, and end-to-end fits with the same number of restarts; writes speed.json."""
+    import numpy as np
+    from sklearn.gaussian_process import GaussianProcessClassifier, GaussianProcessRegressor
+    from sklearn.gaussian_process.kernels import WhiteKernel
+    from sklearn.preprocessing import StandardScaler
+    from threadpoolctl import threadpool_info
+
+    blas = [(i.get("internal_api"), i.get("num_threads")) for i in threadpool_info()]
+    print(f"BLAS thread pools: {blas}", flush=True)
+    assert all(t == 1 for _, t in blas), "numpy must run on one thread"
+    subprocess.check_call(["cargo", "build", "--release", "-q", "-p", "pih-learn", "--example", "speed"], cwd=ROOT)
+    exe = os.path.join(ROOT, "target", "release", "examples", "speed")
+    subprocess.check_call([exe, out, "--evals", str(evals), "--repeat", str(max(3, repeat))], cwd=ROOT,
+                          env=dict(os.environ, RAYON_NUM_THREADS="1"))
+    with open(os.path.join(out, "rust_speed.json")) as f:
+        ours = json.load(f)
+
+    z = StandardScaler().fit_transform(Xtr)
+    etr = E["x"][0]
+    labels = etr > 0
+
+    def median_time(f, k):
+        f()
+        ts = []
+        for _ in range(k):
+            t = time.perf_counter()
+            f()
+            ts.append(time.perf_counter() - t)
+        return float(np.median(ts))
+
+    result = {"schema_version": 1, "threads": 1, "n_train": int(len(etr)), "evals": evals, "repeat": repeat,
+              "load_average_start": os.getloadavg()[0], "pih": ours,
+              "sklearn": {"per_evaluation": {}, "fits": []}}
+    path = os.path.join(out, "speed.json")
+
+    def save():
+        result["load_average_end"] = os.getloadavg()[0]
+        with open(path, "w") as f:
+            json.dump(result, f, indent=1)
+
+    for kernel in ["iso", "ard"]:
+        lr = fixed_gpr["length_scales"] if kernel == "ard" else fixed_gpr["length_scales"][0]
+        lc = fixed_gpc["length_scales"] if kernel == "ard" else fixed_gpc["length_scales"][0]
+        gpr = GaussianProcessRegressor(
+            c_rbf(fixed_gpr["signal_variance"], lr, False) + WhiteKernel(fixed_gpr["noise_variance"], noise_bounds),
+            optimizer=None, normalize_y=True, alpha=1e-10).fit(z, etr)
+        th = gpr.kernel_.theta
+        t_gpr = median_time(lambda: gpr.log_marginal_likelihood(th, eval_gradient=True), evals)
+        gpc = GaussianProcessClassifier(c_rbf(fixed_gpc["signal_variance"], lc, False), optimizer=None).fit(z, labels)
+        be = gpc.base_estimator_
+        tc = be.kernel_.theta
+        t_gpc = median_time(lambda: be.log_marginal_likelihood(tc, eval_gradient=True), evals)
+        result["sklearn"]["per_evaluation"][kernel] = {
+            "gpr_s": t_gpr, "gpc_s": t_gpc,
+            "gpr_lml": float(gpr.log_marginal_likelihood(th)), "gpc_lml": float(be.log_marginal_likelihood(tc))}
+        o = ours["per_evaluation"][kernel]
+        print(f"{kernel}: per evaluation GPR {t_gpr * 1e3:.1f} ms against ours {o['gpr_s'] * 1e3:.1f} ms "
+              f"({t_gpr / o['gpr_s']:.1f}x), GPC {t_gpc * 1e3:.1f} ms against {o['gpc_s'] * 1e3:.1f} ms "
+              f"({t_gpc / o['gpc_s']:.1f}x)", flush=True)
+        save()
+    for restarts in [0, 2]:
+        for kernel in ["iso", "ard"]:
+            ls = 1.0 if kernel == "iso" else np.ones(z.shape[1])
+            row = {"kernel": kernel, "restarts": restarts}
+            for model in ["gpr", "gpc"]:
+                ts = []
+                for _ in range(repeat):
+                    t = time.perf_counter()
+                    if model == "gpr":
+                        m = GaussianProcessRegressor(
+                            c_rbf(1.0, ls, False) + WhiteKernel(0.1, noise_bounds), normalize_y=True,
+                            alpha=1e-10, n_restarts_optimizer=restarts, random_state=seed).fit(z, etr)
+                    else:
+                        m = GaussianProcessClassifier(
+                            c_rbf(1.0, ls, False), n_restarts_optimizer=restarts, random_state=seed).fit(z, labels)
+                    ts.append(time.perf_counter() - t)
+                row[f"{model}_fit_s"] = float(np.median(ts))
+                row[f"{model}_lml"] = float(m.log_marginal_likelihood_value_)
+                o = next(f for f in ours["fits"] if f["kernel"] == kernel and f["restarts"] == restarts)
+                print(f"{kernel}, {restarts} restarts: {model.upper()} fit {row[f'{model}_fit_s']:.2f} s "
+                      f"(lml {row[f'{model}_lml']:.2f}) against ours {o[f'{model}_fit_s']:.2f} s "
+                      f"(lml {o[f'{model}_lml']:.2f})", flush=True)
+            result["sklearn"]["fits"].append(row)
+            save()
+    print(f"wrote {path}")
+    return 0
+
+
 def main():
     ensure_venv()
     ap = argparse.ArgumentParser(description="Compare pih-learn with scikit-learn.")
@@ -172,12 +268,21 @@ def main():
                     help="instead of the agreement checks: scikit-learn's four simple configurations "
                          "(isotropic or ARD kernel, standard or quantile-normal scaling) against "
                          "pih train's default model on the same split; writes grid.json")
+    ap.add_argument("--speed", action="store_true",
+                    help="instead of the agreement checks: one thread on both sides, time per log "
+                         "marginal likelihood evaluation with gradient (GPR, GPC; isotropic, ARD) and "
+                         "end-to-end fits with 0 and 2 restarts on the x-axis training rows; writes "
+                         "tools/out/compare-speed/speed.json")
+    ap.add_argument("--evals", type=int, default=20,
+                    help="--speed: timed evaluations per case (median reported)")
     ap.add_argument("--signatures", metavar="CSV",
                     help="use a collection's signatures.csv (pih collect) instead of synthetic data: "
                          "the episodes that did not insert and converged")
     args = ap.parse_args()
     tag = "signatures" if args.signatures else "synthetic"
     OUT = os.path.join(HERE, "out", f"compare-{tag}-{'grid' if args.grid else args.kernel}")
+    if args.speed:
+        OUT = os.path.join(HERE, "out", "compare-speed")
     import numpy as np
     import sklearn
     from sklearn.ensemble import RandomForestClassifier
@@ -237,6 +342,8 @@ def main():
 
     if args.grid:
         return grid(OUT, Xtr, Xte, E, c_rbf, noise_bounds, seed)
+    if args.speed:
+        return speed(OUT, Xtr, E, c_rbf, noise_bounds, seed, fixed_gpr, fixed_gpc, args.evals, args.repeat)
 
     # Fixed hyper-parameters (x axis).
     sc = StandardScaler().fit(Xtr)

@@ -168,6 +168,22 @@ impl ValidGprParams {
     }
 }
 
+/// The evaluation the hyper-parameter search repeats, for benchmarks and comparisons (e.g.
+/// against scikit-learn's `log_marginal_likelihood(theta, eval_gradient=True)`): a function of
+/// θ = [ln σ_f², ln ℓ…, ln σ_n²] (ℓ of `kernel`'s shape) that returns the log marginal likelihood
+/// of `y` at inputs `x` and writes its gradient, reusing its buffers between calls; `None` where
+/// the covariance is not positive definite. `x` and `y` as the GP sees them: scaled inputs,
+/// standardised targets for `normalize_y`.
+pub fn lml_evaluator<'a>(
+    kernel: &'a Rbf,
+    x: &'a Matrix,
+    y: &'a [f64],
+    jitter: f64,
+) -> impl FnMut(&[f64], &mut [f64]) -> Option<f64> + 'a {
+    let mut obj = Objective::new(kernel, x, y, jitter);
+    move |theta, grad| obj.eval(theta, Some(grad))
+}
+
 /// The log marginal likelihood and its gradient as a function of θ = [ln σ_f², ln ℓ…, ln σ_n²],
 /// with buffers reused between evaluations.
 struct Objective<'a> {
