@@ -29,6 +29,9 @@ const GPR_NOISE: f64 = 0.05;
 const GPC_SV: f64 = 4.0;
 const GPC_LS: [f64; 6] = [1.5, 2.0, 3.0, 2.5, 1.2, 4.0];
 
+/// One evaluation: θ in, log marginal likelihood out, gradient written.
+type Eval<'a> = dyn FnMut(&[f64], &mut [f64]) -> Option<f64> + 'a;
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     let n = v.len();
@@ -74,7 +77,7 @@ fn main() {
     let std = (ex_mm.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt();
     let y: Vec<f64> = ex_mm.iter().map(|v| (v - mean) / std).collect();
 
-    let time_evals = |f: &mut dyn FnMut(&[f64], &mut [f64]) -> Option<f64>, theta: &[f64]| {
+    let time_evals = |f: &mut Eval, theta: &[f64]| {
         let mut g = vec![0.0; theta.len()];
         let lml = f(theta, &mut g).expect("defined");
         let times: Vec<f64> = (0..evals)

@@ -487,7 +487,8 @@ pub struct TrainArgs {
 
     /// Kernel shape of the GPs: one length scale, one per feature, or per model the better of
     /// the two (and of standard and quantile scaling, unless --scaling fixes it) by 5-fold
-    /// cross-validation on the training rows; metrics.json lists every candidate's scores.
+    /// cross-validation on the training rows (from 600 rows on, screened on 300 of them and
+    /// only the winner fitted to all); metrics.json lists every candidate's scores.
     #[arg(long, value_enum, value_name = "KIND", default_value = "auto")]
     pub kernel: KernelChoice,
 
