@@ -30,7 +30,7 @@ use crate::formats::signatures::{self, RowCounts, TrainingData};
 
 /// Layout version of `metrics.json` (2: `kernel`, `selection`, a null `scaling` when chosen;
 /// 3: `selection`'s screen, `screen_rows`, `finalists`, each candidate's `screen` scores and
-/// null full-row scores for a candidate the screen did not pass).
+/// no full-row scores for a candidate the screen did not pass).
 pub const SCHEMA_VERSION: u32 = 3;
 /// The model file inside a `pih train` folder; `pih insert --models DIR` reads it.
 pub const MODEL_FILE: &str = "model.json";

@@ -171,8 +171,9 @@ pub struct Scored {
 pub struct CandidateScore {
     /// The candidate.
     pub candidate: Candidate,
-    /// Scores on all training rows (the choice is made on these); null for a candidate the
-    /// screen did not pass.
+    /// Scores on all training rows, written inline (`cv_score`, `cv_brier`, …); the choice among
+    /// the finalists is made on these. `None` (the fields absent) for a candidate the screen did
+    /// not pass.
     #[serde(flatten)]
     pub full: Option<Scored>,
     /// Scores on the screening subsample; null without a screen.
