@@ -64,7 +64,7 @@ fn train_writes_the_model_and_metrics_and_is_deterministic() {
         let chosen = &cands[sel["chosen"].as_u64().unwrap() as usize];
         let best = cands
             .iter()
-            .map(|c| c["cv_score"].as_f64().unwrap())
+            .filter_map(|c| c["cv_score"].as_f64())
             .fold(f64::INFINITY, f64::min);
         assert!(chosen["cv_score"].as_f64().unwrap() <= best / 0.99, "{sel}");
         assert_eq!(chosen["candidate"]["scaling"], hyper["scaling"], "{sel}");
