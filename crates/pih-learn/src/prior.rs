@@ -15,7 +15,8 @@
 //! from scratch when it barely does (lab → lab recalibrated: 0.66 / 0.94 mm against 0.48 /
 //! 0.82 mm at 50). With this module, `pih adaptation-curve` measures stacking within 7 % of
 //! learning from scratch on the recalibrated lab at every size from 25 (0.51 / 0.82 mm against
-//! 0.49 / 0.79 mm at 50) and 1.3–2.3× better than it from 25 on ideal → lab (README).
+//! 0.49 / 0.79 mm at 50), and on ideal → lab never worse than it and up to 2.3× better
+//! (README).
 //!
 //! The prior columns are the prior regressors' predictive means, in metres, appended after the
 //! wrench features in the order ex, ey.
