@@ -657,10 +657,9 @@ mod tests {
         p
     }
 
-    #[test]
-    fn auto_picks_ard_where_only_some_features_matter() {
-        let (x, ex, ey) = ard_problem();
-        let sel = SelectionParams {
+    /// Isotropic against ARD, both on standardised features, 4 folds, a 1 % margin.
+    fn iso_and_ard() -> SelectionParams {
+        SelectionParams {
             candidates: vec![
                 Candidate {
                     kernel: KernelKind::Isotropic,
@@ -675,7 +674,13 @@ mod tests {
             seed: 3,
             margin: 0.01,
             ..SelectionParams::default()
-        };
+        }
+    }
+
+    #[test]
+    fn auto_picks_ard_where_only_some_features_matter() {
+        let (x, ex, ey) = ard_problem();
+        let sel = iso_and_ard();
         let (model, report) = fit_selected(&base(), &sel, &x, &ex, &ey).unwrap();
         assert_eq!(report.models.len(), 4);
         for (m, s) in report.models.iter().enumerate() {
@@ -721,21 +726,9 @@ mod tests {
     fn a_screen_on_a_subsample_passes_the_best_candidate_to_the_full_fit() {
         let (x, ex, ey) = ard_problem();
         let sel = SelectionParams {
-            candidates: vec![
-                Candidate {
-                    kernel: KernelKind::Isotropic,
-                    scaling: Scaling::Standard,
-                },
-                Candidate {
-                    kernel: KernelKind::Ard,
-                    scaling: Scaling::Standard,
-                },
-            ],
-            folds: 4,
-            seed: 3,
-            margin: 0.01,
             screen_rows: 80,
             finalists: 1,
+            ..iso_and_ard()
         };
         assert!(sel.screens(160) && !sel.screens(159));
         let (model, report) = fit_selected(&base(), &sel, &x, &ex, &ey).unwrap();
