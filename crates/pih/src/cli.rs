@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use clap::{ArgGroup, Args, Parser, Subcommand};
 use pih_control::{Accommodation, ControllerName};
 use pih_insert::{MoveMode, PolicyKind};
-use pih_lab::design::DesignChoice;
+use pih_lab::design::{DesignChoice, PredictorChoice};
 use pih_lab::insert::{DEFAULT_RANGE_MM, DEFAULT_SIGMA_MM, EstimatorKind};
 use pih_lab::train::KernelChoice;
 use pih_learn::features::FeatureSet;
@@ -153,6 +153,20 @@ pub struct DesignArgs {
     /// Seed of every draw (the results do not depend on --threads).
     #[arg(long, value_name = "S", default_value_t = 1)]
     pub seed: u64,
+
+    /// What the policy's attempts act on at a settled force: `trained`, each point's own models
+    /// (--model-episodes of its setting adapted from a prior of --prior-episodes at the
+    /// configuration's), or `oracle`, the true side of the hole.
+    #[arg(long, value_enum, value_name = "P", default_value = "trained")]
+    pub predictor: PredictorChoice,
+
+    /// Episodes each point collects with its own setting to adapt its models, 4 to 10000.
+    #[arg(long, value_name = "N", default_value_t = 100)]
+    pub model_episodes: u64,
+
+    /// Episodes of each controller's prior collection, 20 to 100000.
+    #[arg(long, value_name = "N", default_value_t = 400)]
+    pub prior_episodes: u64,
 
     /// Instead of searching: run each controller with the configuration's gains at each of
     /// these approach speeds (mm/s, comma-separated, e.g. 1,2,5,10,20) on --attempts attempts;

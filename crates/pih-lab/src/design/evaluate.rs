@@ -9,15 +9,13 @@
 //! streams.
 //!
 //! The policy is the paper's (VI-B, `pih_insert::PolicyState`, classifier steps of
-//! `unit_step`, lifted moves), stepped on the attempt's samples. Its predictor is an oracle: at
-//! each settled signature it answers the true side of the hole, so that the time to insertion
-//! measures the controller and the speed (approach, settling, re-approach after each lift), not
-//! the quality of a trained model. (Training the misalignment models for every candidate would
-//! cost a collection per candidate; with the models of `pih train` the number of corrections can
-//! only grow.)
+//! `unit_step`, lifted moves), stepped on the attempt's samples. At each settled signature it
+//! asks the point's own models, adapted from its controller's prior ([`super::predictor`]), or,
+//! with [`Predictor::Oracle`], an oracle that answers the true side of the hole (the times then
+//! measure the controller and the speed alone).
 
 use std::collections::BTreeMap;
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 
 use nalgebra::Vector3;
 use pih_control::ControllerName;
@@ -26,13 +24,17 @@ use pih_insert::{
     Action, InsertError, MisalignmentPrediction, MisalignmentPredictor, PolicyParams, PolicyState,
     TrialOutcome,
 };
+use pih_learn::MisalignmentModel;
 use pih_sim::{Scenario, TestBedConfig, start_cycle};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use super::journal::Journal;
+use super::predictor::{self, ModelSummary, PointModels, Training};
 use super::space::DesignPoint;
+use crate::error::LabError;
 use crate::progress::Task;
 use crate::sweep::{Draw, SweepParams, SweepRanges, draw, theory_bound};
 
@@ -49,6 +51,76 @@ pub struct Bench {
     pub seed: u64,
     /// The force limit the design keeps the peak force under, N.
     pub max_force_n: f64,
+    /// What the policy's attempts act on.
+    pub predictor: Predictor,
+    /// Where finished evaluations are kept (None: nowhere).
+    pub journal: Option<Journal>,
+}
+
+/// What the policy's attempts of every point act on at a settled signature.
+#[derive(Debug, Clone)]
+pub enum Predictor {
+    /// Each point's models, `training.episodes` of its own adapted from its controller's prior.
+    Trained {
+        /// How the models are trained.
+        training: Training,
+        /// The prior of each controller the bench evaluates.
+        priors: Vec<(ControllerName, Arc<MisalignmentModel>)>,
+    },
+    /// The oracle: the true side of the hole.
+    Oracle,
+}
+
+impl Bench {
+    /// The models `point`'s attempts act on.
+    pub fn models(&self, point: &DesignPoint) -> Result<PointModels, LabError> {
+        match &self.predictor {
+            Predictor::Oracle => Ok(PointModels {
+                model: None,
+                summary: ModelSummary::oracle(),
+            }),
+            Predictor::Trained { training, priors } => {
+                let prior = priors
+                    .iter()
+                    .find(|(name, _)| *name == point.controller)
+                    .map(|(_, p)| p)
+                    .ok_or_else(|| {
+                        LabError::failed(
+                            "design",
+                            format!("no prior for the {} controller", point.controller.as_str()),
+                        )
+                    })?;
+                let cell = |i| self.training_cell(point, predictor::POINT_STREAM + i);
+                predictor::train_point(&cell, point, &self.policy.signature, training, prior)
+            }
+        }
+    }
+
+    /// The cell of random stream `stream` for a training episode of `point`: drawn as an attempt
+    /// draws its cell, as long as a collection's attempt; None where validation refuses it.
+    pub fn training_cell(&self, point: &DesignPoint, stream: u64) -> Option<Valid<TestBedConfig>> {
+        let (_, cfg) = configure(self, point, stream);
+        let mut c: TestBedConfig = *cfg.ok()?;
+        c.trajectory.duration = predictor::collection_duration(&self.config, point.speed_m_s);
+        c.check().ok()
+    }
+
+    /// Everything but the point and the attempts that an evaluation depends on, for its
+    /// journal key.
+    fn fingerprint(&self) -> impl Serialize + '_ {
+        let training = match &self.predictor {
+            Predictor::Trained { training, .. } => Some(training),
+            Predictor::Oracle => None,
+        };
+        (
+            &self.config,
+            &self.ranges,
+            &*self.policy,
+            self.seed,
+            self.max_force_n,
+            training,
+        )
+    }
 }
 
 /// One attempt of a point.
@@ -126,6 +198,12 @@ pub struct Evaluation {
     pub outcomes: BTreeMap<String, u64>,
     /// Mean length of an attempt from the start of the approach, s.
     pub mean_duration_s: f64,
+    /// Mean number of corrections per attempt.
+    #[serde(default)]
+    pub mean_corrections: f64,
+    /// The models the attempts acted on (None in files written before they were recorded).
+    #[serde(default)]
+    pub model: Option<ModelSummary>,
     /// Why the first attempt that could not run did not (validation's or the simulation's
     /// one-line reason).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -198,17 +276,44 @@ fn configure(
     (d, cfg.check().map_err(|e| e.to_string()))
 }
 
-/// Runs attempt `stream` of `point`; with `trace`, also returns its sensed force magnitude (the
-/// constrained quantity) against the time from the start of the approach, `[t_s, |f|_n]` per
-/// control cycle.
+/// Runs attempt `stream` of `point`, its policy acting on `models`; with `trace`, also returns
+/// its sensed force magnitude (the constrained quantity) against the time from the start of the
+/// approach, `[t_s, |f|_n]` per control cycle.
 pub fn run_attempt(
     bench: &Bench,
     point: &DesignPoint,
+    models: &PointModels,
     stream: u64,
     trace: bool,
 ) -> (AttemptRecord, Vec<[f64; 2]>) {
     let (draw, cfg) = configure(bench, point, stream);
-    let mut record = AttemptRecord {
+    let mut record = unrun(draw, stream);
+    let mut samples = Vec::new();
+    let cfg = match cfg {
+        Ok(c) => c,
+        Err(e) => {
+            record.error = Some(e);
+            return (record, samples);
+        }
+    };
+    match policy_attempt(
+        bench,
+        point.controller,
+        models.model.as_deref(),
+        &cfg,
+        &draw,
+        stream,
+        trace.then_some(&mut samples),
+    ) {
+        Ok(r) => record = AttemptRecord { stream, ..r },
+        Err(e) => record.error = Some(crate::error::one_line(&e.to_string())),
+    }
+    (record, samples)
+}
+
+/// The record of attempt `stream`, drawn as `draw`, before it runs (or when it cannot).
+fn unrun(draw: Draw, stream: u64) -> AttemptRecord {
+    AttemptRecord {
         stream,
         draw,
         outcome: None,
@@ -221,38 +326,17 @@ pub fn run_attempt(
         peak_fz_n: f64::INFINITY,
         bound_n: 0.0,
         error: None,
-    };
-    let mut samples = Vec::new();
-    let cfg = match cfg {
-        Ok(c) => c,
-        Err(e) => {
-            record.error = Some(e);
-            return (record, samples);
-        }
-    };
-    match policy_attempt(
-        bench,
-        point.controller,
-        &cfg,
-        &draw,
-        stream,
-        trace,
-        &mut samples,
-    ) {
-        Ok(r) => record = AttemptRecord { stream, ..r },
-        Err(e) => record.error = Some(crate::error::one_line(&e.to_string())),
     }
-    (record, samples)
 }
 
 fn policy_attempt(
     bench: &Bench,
     name: ControllerName,
+    model: Option<&MisalignmentModel>,
     cfg: &Valid<TestBedConfig>,
     draw: &Draw,
     stream: u64,
-    trace: bool,
-    samples: &mut Vec<[f64; 2]>,
+    mut samples: Option<&mut Vec<[f64; 2]>>,
 ) -> Result<AttemptRecord, InsertError> {
     let e = draw.misalignment_m;
     let scenario = Scenario::misaligned(e[0], e[1]);
@@ -281,10 +365,13 @@ fn policy_attempt(
                 contact = Some(s.t - t0);
             }
         }
-        if trace {
+        if let Some(samples) = samples.as_deref_mut() {
             samples.push([s.t - t0, s.wrench.fixed_rows::<3>(0).norm()]);
         }
-        action = policy.on_sample(&s, &oracle)?;
+        action = match model {
+            Some(m) => policy.on_sample(&s, m)?,
+            None => policy.on_sample(&s, &oracle)?,
+        };
     }
     let run = policy.finish();
     let cycles = (run.duration_s / cfg.timing.dt).ceil() as usize;
@@ -305,23 +392,61 @@ fn policy_attempt(
     })
 }
 
-/// Runs attempts `streams` of `point` in parallel (on the current rayon pool), advancing `task`
-/// by one per attempt; the result does not depend on the number of threads.
+/// Trains `point`'s models and runs its attempts `streams` in parallel (on the current rayon
+/// pool), advancing `task` by one per attempt; the result does not depend on the number of
+/// threads. An evaluation the bench's journal holds is read instead of run, and one that is run
+/// is written to it.
 pub fn evaluate(
     bench: &Bench,
     point: &DesignPoint,
     streams: std::ops::Range<u64>,
     task: &dyn Task,
-) -> Evaluation {
-    let records: Vec<AttemptRecord> = streams
-        .into_par_iter()
-        .map(|j| {
-            let r = run_attempt(bench, point, j, false).0;
-            task.advance(1);
-            r
-        })
-        .collect();
-    summarize(bench, point, &records)
+) -> Result<Evaluation, LabError> {
+    let attempts = streams.end.saturating_sub(streams.start);
+    let key = bench
+        .journal
+        .as_ref()
+        .map(|_| Journal::key(&bench.fingerprint(), point, &streams));
+    if let (Some(journal), Some(key)) = (&bench.journal, &key)
+        && let Some(done) = journal.get(key)
+    {
+        task.advance(attempts);
+        return Ok(done);
+    }
+    // A point whose models cannot be trained (its setting refused on the nominal cell, a
+    // simulation that fails) fails on every attempt, as one that validation refuses does.
+    let (records, model) = match bench.models(point) {
+        Ok(models) => {
+            let records: Vec<AttemptRecord> = streams
+                .into_par_iter()
+                .map(|j| {
+                    let r = run_attempt(bench, point, &models, j, false).0;
+                    task.advance(1);
+                    r
+                })
+                .collect();
+            (records, Some(models.summary))
+        }
+        Err(e) => {
+            let why = crate::error::one_line(&e.to_string());
+            task.advance(attempts);
+            let records = streams
+                .map(|j| AttemptRecord {
+                    error: Some(why.clone()),
+                    ..unrun(configure(bench, point, j).0, j)
+                })
+                .collect();
+            (records, None)
+        }
+    };
+    let evaluation = Evaluation {
+        model,
+        ..summarize(bench, point, &records)
+    };
+    if let (Some(journal), Some(key)) = (&bench.journal, &key) {
+        journal.put(key, &evaluation)?;
+    }
+    Ok(evaluation)
 }
 
 fn mean(values: impl Iterator<Item = f64>) -> Option<f64> {
@@ -371,6 +496,8 @@ pub fn summarize(bench: &Bench, point: &DesignPoint, records: &[AttemptRecord]) 
         within_bound: records.iter().filter(|r| r.peak_fz_n <= r.bound_n).count() as u64,
         feasible: successes > 0 && peak_force_n < bench.max_force_n,
         outcomes,
+        mean_corrections: mean(records.iter().map(|r| r.corrections as f64)).unwrap_or(0.0),
+        model: None,
         first_error: records.iter().find_map(|r| r.error.clone()),
         mean_duration_s: if attempts > 0 {
             total / attempts as f64

@@ -7,23 +7,32 @@
 //! - [`evaluate`]: one point's randomized attempts of the insertion policy and its figures of
 //!   merit (times to contact, to convergence and to insertion, success rate, peak force, the
 //!   theory's bound);
+//! - [`predictor`]: the models those attempts act on, trained for each point from a prior of
+//!   its controller (or an oracle);
+//! - [`journal`]: the finished evaluations on disk, from which an interrupted design resumes;
+//! - [`success`]: whether a design inserts as reliably as the defaults (Fisher's exact test);
 //! - [`acquisition`]: expected improvement times probability of feasibility;
 //! - [`search`]: the grid (baseline) and the constrained Bayesian optimisation;
 //! - [`report`]: `design.json`, `design.toml` and the figures.
 //!
-//! [`design`] runs both searches for each controller asked for, picks the feasible point with the
-//! smallest time per insertion, verifies it on fresh attempts (the next best if the
-//! verification finds its peak at or above the limit, up to [`MAX_VERIFICATIONS`], skipping those
-//! whose search peak the verifications' tails would take past it), verifies the
-//! configuration's own defaults on the same attempts, and writes the files. Results do not
+//! [`design`] runs both searches for each controller asked for, verifies the configuration's own
+//! points on fresh attempts, picks the feasible point with the smallest time per insertion that
+//! succeeded at least as often as its controller's own point on the searches' attempts, and
+//! verifies it on the same fresh attempts: it is chosen if its peak stays below the limit and its
+//! success rate there is not significantly below the configuration's own point's
+//! ([`success::not_worse`]). Otherwise the next best is verified, up to [`MAX_VERIFICATIONS`], skipping those
+//! whose search peak the verifications' tails would take past the limit. Then it writes the files. Results do not
 //! depend on the number of threads. SI units inside; the command line speaks mm/s and N.
 
 pub mod acquisition;
 pub mod evaluate;
+pub mod journal;
+pub mod predictor;
 pub mod report;
 pub mod search;
 pub mod space;
 pub mod speeds;
+pub mod success;
 
 use std::path::{Path, PathBuf};
 
@@ -35,10 +44,11 @@ use pih_sim::TestBedConfig;
 use serde::{Deserialize, Serialize};
 
 use crate::error::LabError;
-use crate::progress::{Progress, TaskKind};
+use crate::progress::{Progress, Task, TaskKind};
 use crate::sweep::SweepRanges;
 use crate::threads::thread_pool;
-pub use evaluate::{AttemptRecord, Bench, Evaluation};
+pub use evaluate::{AttemptRecord, Bench, Evaluation, Predictor};
+pub use predictor::{PredictorChoice, Training};
 pub use report::{ControllerSearch, DesignReport};
 pub use space::{DesignPoint, SearchSpace};
 
@@ -108,11 +118,20 @@ pub struct DesignParams {
     pub speed_m_s: [f64; 2],
     /// The insertion policy.
     pub policy: PolicyParams,
+    /// What the policy's attempts act on: models trained for each point, or the oracle.
+    pub predictor: PredictorChoice,
+    /// Episodes each point collects with its own setting and adapts its models with, 4 to
+    /// 10000.
+    pub model_episodes: u64,
+    /// Episodes of each controller's prior collection, at the configuration's own setting, 20
+    /// to 100000.
+    pub prior_episodes: u64,
 }
 
 impl DesignParams {
     /// The defaults for `config`: `margin` 0.1, `budget` 30, `grid` 5, 24 attempts, 1000 verification
-    /// attempts, seed 1, 1 mm estimator error, 1 to 20 mm/s, the default policy.
+    /// attempts, seed 1, 1 mm estimator error, 1 to 20 mm/s, the default policy acting on
+    /// trained models (100 episodes per point, a prior of 400).
     pub fn new(config: TestBedConfig, choice: DesignChoice, max_force_n: f64) -> Self {
         Self {
             config,
@@ -127,7 +146,62 @@ impl DesignParams {
             estimator_error_mm: 1.0,
             speed_m_s: space::SPEED,
             policy: PolicyParams::default(),
+            predictor: PredictorChoice::Trained,
+            model_episodes: 100,
+            prior_episodes: 400,
         }
+    }
+
+    /// How the models are trained: the training misalignments reach one policy step beyond the
+    /// estimator's error, where the first correction can take the peg.
+    pub fn training(&self) -> Training {
+        Training {
+            prior_episodes: self.prior_episodes,
+            episodes: self.model_episodes,
+            range_m: self.estimator_error_mm * 1e-3 + self.policy.unit_step,
+            seed: self.seed,
+        }
+    }
+
+    /// The bench every point of the controllers `names` is evaluated on, its peak force kept
+    /// below `max_force_n`, its evaluations kept in `journal`: fits each controller's prior
+    /// first when the predictor is trained (on the current rayon pool).
+    pub fn bench(
+        &self,
+        names: &[ControllerName],
+        max_force_n: f64,
+        journal: Option<journal::Journal>,
+        progress: &dyn Task,
+    ) -> Result<Bench, LabError> {
+        let mut bench = Bench {
+            config: self.config,
+            ranges: self.ranges(),
+            policy: self.policy.check()?,
+            seed: self.seed,
+            max_force_n,
+            predictor: Predictor::Oracle,
+            journal,
+        };
+        if self.predictor == PredictorChoice::Trained {
+            let training = self.training();
+            let priors = names
+                .iter()
+                .map(|&name| {
+                    progress.message(&format!(
+                        "{}: the prior ({} episodes)",
+                        name.as_str(),
+                        training.prior_episodes
+                    ));
+                    let defaults = DesignPoint::of_config(&self.config, name);
+                    let cell = |i| bench.training_cell(&defaults, predictor::PRIOR_STREAM + i);
+                    let prior =
+                        predictor::fit_prior(&cell, name, &bench.policy.signature, &training)?;
+                    Ok((name, prior))
+                })
+                .collect::<Result<_, LabError>>()?;
+            bench.predictor = Predictor::Trained { training, priors };
+        }
+        Ok(bench)
     }
 
     /// The speeds searched, m/s: `speed_m_s` with its upper end cut to [`fastest_speed`].
@@ -210,6 +284,18 @@ impl Validate for DesignParams {
             format!("[{}, {}] mm/s", lo * 1e3, hi * 1e3),
             "0 < low < high ≤ 35 mm/s",
         )?;
+        ensure(
+            (4..=10_000).contains(&self.model_episodes),
+            "model_episodes",
+            self.model_episodes,
+            "4 to 10000 episodes per point",
+        )?;
+        ensure(
+            (20..=100_000).contains(&self.prior_episodes),
+            "prior_episodes",
+            self.prior_episodes,
+            "20 to 100000 episodes",
+        )?;
         self.policy.validate()?;
         self.policy.signature.check_period(self.config.timing.dt)?;
         let ranges = self.ranges();
@@ -287,23 +373,25 @@ pub fn design(
     let base_table = report::read_table(base)?;
     let pool = thread_pool(threads)?;
     files::create_dir(out)?;
-    let bench = Bench {
-        config: params.config,
-        ranges: params.ranges(),
-        policy: params.policy.check()?,
-        seed: params.seed,
-        max_force_n: params.max_force_n * (1.0 - params.margin),
-    };
-    let verifier = Bench {
-        max_force_n: params.max_force_n,
-        ..bench.clone()
-    };
     let controllers = params.choice.controllers();
     let per_controller = params.grid.pow(space::DIM as u32) as u64 + params.budget as u64 + 1;
     let total = controllers.len() as u64 * per_controller * params.attempts
         + (1 + controllers.len() as u64) * params.verify_attempts;
     let bar = progress.task(TaskKind::Items("attempts"), Some(total), 0);
     let task = bar.as_ref();
+    let journal = journal::Journal::open(out)?;
+    let bench = pool.install(|| {
+        params.bench(
+            &controllers,
+            params.max_force_n * (1.0 - params.margin),
+            Some(journal),
+            task,
+        )
+    })?;
+    let verifier = Bench {
+        max_force_n: params.max_force_n,
+        ..bench.clone()
+    };
 
     let mut searches = Vec::new();
     for (c, &name) in controllers.iter().enumerate() {
@@ -314,23 +402,45 @@ pub fn design(
         let space = SearchSpace::new(name, params.speeds());
         let defaults_point = DesignPoint::of_config(&params.config, name);
         let (defaults, grid, bayes) = pool.install(|| {
-            let d = evaluate::evaluate(&bench, &defaults_point, 0..params.attempts, task);
-            let g = search::grid(&bench, &space, params.grid, params.attempts, task);
+            let d = evaluate::evaluate(&bench, &defaults_point, 0..params.attempts, task)?;
+            let g = search::grid(&bench, &space, params.grid, params.attempts, task)?;
             let seed = params.seed ^ (0xB0 + c as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
-            let b = search::bayes(&bench, &space, params.budget, params.attempts, seed, task);
-            (d, g, b)
-        });
+            let b = search::bayes(&bench, &space, params.budget, params.attempts, seed, task)?;
+            Ok::<_, LabError>((d, g, b))
+        })?;
         searches.push(ControllerSearch::new(space, defaults, grid, bayes));
     }
+
+    let verify = VERIFY_STREAM..VERIFY_STREAM + params.verify_attempts;
+    task.message("verifying the defaults");
+    let defaults_verified: Vec<Evaluation> = controllers
+        .iter()
+        .map(|&name| {
+            let p = DesignPoint::of_config(&params.config, name);
+            pool.install(|| evaluate::evaluate(&verifier, &p, verify.clone(), task))
+        })
+        .collect::<Result<_, _>>()?;
+    // A design must insert as reliably as the configuration's own point of its controller: on
+    // the searches' few attempts at least as often (a cheap screen that spares verifications),
+    // on the verification's many not significantly less often.
+    let success_of = |evals: &[&Evaluation], name: ControllerName| {
+        evals
+            .iter()
+            .find(|d| d.point.controller == name)
+            .map_or(0.0, |d| d.success_rate)
+    };
+    let defaults_searched: Vec<&Evaluation> = searches.iter().map(|s| &s.defaults).collect();
+    let defaults_checked = &defaults_verified;
 
     // The candidates, fastest feasible first; ties keep the search order.
     let mut candidates: Vec<&Evaluation> = searches
         .iter()
         .flat_map(|s| s.grid.iter().chain(&s.bayes))
-        .filter(|e| e.feasible)
+        .filter(|e| {
+            e.feasible && e.success_rate >= success_of(&defaults_searched, e.point.controller)
+        })
         .collect();
     candidates.sort_by(|a, b| a.objective().total_cmp(&b.objective()));
-    let verify = VERIFY_STREAM..VERIFY_STREAM + params.verify_attempts;
     let mut verifications = Vec::new();
     let mut chosen = None;
     // How far a verification's peak went past its search's: candidates whose search peak times
@@ -346,8 +456,14 @@ pub fn design(
         task.message(&format!("verifying {}", e.point.describe()));
         // The total counted one verification; each further one adds its attempts.
         task.set_total(total + verifications.len() as u64 * params.verify_attempts);
-        let v = pool.install(|| evaluate::evaluate(&verifier, &e.point, verify.clone(), task));
-        let ok = v.feasible;
+        let v = pool.install(|| evaluate::evaluate(&verifier, &e.point, verify.clone(), task))?;
+        let ok = v.feasible
+            && defaults_checked
+                .iter()
+                .find(|d| d.point.controller == v.point.controller)
+                .is_none_or(|d| {
+                    success::not_worse(v.successes, v.attempts, d.successes, d.attempts)
+                });
         if e.peak_force_n > 0.0 {
             tail = tail.max(v.peak_force_n / e.peak_force_n);
         }
@@ -357,29 +473,24 @@ pub fn design(
             break;
         }
     }
-    task.message("verifying the defaults");
-    let defaults_verified: Vec<Evaluation> = controllers
-        .iter()
-        .map(|&name| {
-            let p = DesignPoint::of_config(&params.config, name);
-            pool.install(|| evaluate::evaluate(&verifier, &p, verify.clone(), task))
-        })
-        .collect();
-    drop(bar);
-
     let traces = match chosen {
         Some(i) => {
+            task.message("the chosen point's traces");
             let point = verifications[i].point;
             pool.install(|| {
                 use rayon::prelude::*;
-                (VERIFY_STREAM..VERIFY_STREAM + TRACES.min(params.verify_attempts))
-                    .into_par_iter()
-                    .map(|j| evaluate::run_attempt(&bench, &point, j, true).1)
-                    .collect()
-            })
+                let models = bench.models(&point)?;
+                Ok::<_, LabError>(
+                    (VERIFY_STREAM..VERIFY_STREAM + TRACES.min(params.verify_attempts))
+                        .into_par_iter()
+                        .map(|j| evaluate::run_attempt(&bench, &point, &models, j, true).1)
+                        .collect(),
+                )
+            })?
         }
         None => Vec::new(),
     };
+    drop(bar);
     let report = DesignReport::new(params, searches, verifications, chosen, defaults_verified);
     let written = report::write(&report, &traces, base_table, base, out)?;
     Ok(DesignReport { written, ..report })

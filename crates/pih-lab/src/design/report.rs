@@ -18,8 +18,9 @@ use crate::error::LabError;
 use crate::figures::design::{ParetoFigure, TracesFigure};
 use crate::figures::save_figure;
 
-/// Version of `design.json`'s layout.
-pub const SCHEMA_VERSION: u32 = 1;
+/// Version of `design.json`'s layout (2: each evaluation records its models and mean
+/// corrections, the parameters the predictor and its training).
+pub const SCHEMA_VERSION: u32 = 2;
 
 /// The two searches of one controller.
 #[derive(Debug, Clone, PartialEq, Serialize)]

@@ -20,6 +20,7 @@ use rand_chacha::ChaCha8Rng;
 use super::acquisition::constrained_ei;
 use super::evaluate::{Bench, Evaluation, evaluate};
 use super::space::{DIM, SearchSpace};
+use crate::error::LabError;
 use crate::progress::Task;
 
 /// Random candidates of the whole cube scored per step.
@@ -64,7 +65,7 @@ pub fn grid(
     per_axis: usize,
     attempts: u64,
     task: &dyn Task,
-) -> Vec<Evaluation> {
+) -> Result<Vec<Evaluation>, LabError> {
     grid_points(per_axis)
         .into_iter()
         .map(|u| evaluate(bench, &space.point(u), 0..attempts, task))
@@ -198,21 +199,21 @@ pub fn bayes(
     attempts: u64,
     seed: u64,
     task: &dyn Task,
-) -> Vec<Evaluation> {
+) -> Result<Vec<Evaluation>, LabError> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut xs = latin_hypercube(initial_points(budget), &mut rng);
     let mut evals: Vec<Evaluation> = xs
         .iter()
         .map(|u| evaluate(bench, &space.point(*u), 0..attempts, task))
-        .collect();
+        .collect::<Result<_, _>>()?;
     while evals.len() < budget {
         let step_seed = seed.wrapping_add(evals.len() as u64);
         let u = next_point(&xs, &evals, bench.max_force_n, &mut rng, step_seed)
             .unwrap_or_else(|| std::array::from_fn(|_| rng.random::<f64>()));
-        evals.push(evaluate(bench, &space.point(u), 0..attempts, task));
+        evals.push(evaluate(bench, &space.point(u), 0..attempts, task)?);
         xs.push(u);
     }
-    evals
+    Ok(evals)
 }
 
 #[cfg(test)]

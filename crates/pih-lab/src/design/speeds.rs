@@ -6,10 +6,11 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use pih_core::{Valid, Validate, files};
+use pih_core::{Valid, files};
 
 use super::DesignParams;
 use super::evaluate::{Bench, Evaluation, evaluate};
+use super::journal::Journal;
 use super::space::DesignPoint;
 use crate::error::LabError;
 use crate::figures::design::SpeedsFigure;
@@ -37,23 +38,20 @@ pub fn compare_speeds(
     }
     let pool = thread_pool(threads)?;
     files::create_dir(out)?;
-    let bench = Bench {
-        config: params.config,
-        ranges: params.ranges(),
-        policy: params.policy.check()?,
-        seed: params.seed,
-        max_force_n: params.max_force_n,
-    };
     let controllers = params.choice.controllers();
     let total = (controllers.len() * speeds.len()) as u64 * params.attempts;
     let bar = progress.task(TaskKind::Items("attempts"), Some(total), 0);
     let task = bar.as_ref();
+    let journal = Journal::open(out)?;
+    let bench: Bench =
+        pool.install(|| params.bench(&controllers, params.max_force_n, Some(journal), task))?;
     let mut evals = Vec::new();
     for &name in &controllers {
         for &v in speeds {
             let mut point = DesignPoint::of_config(&params.config, name);
             point.speed_m_s = v;
-            evals.push(pool.install(|| evaluate(&bench, &point, 0..params.attempts, task)));
+            task.message(&point.describe());
+            evals.push(pool.install(|| evaluate(&bench, &point, 0..params.attempts, task))?);
         }
     }
     drop(bar);

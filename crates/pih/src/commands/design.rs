@@ -22,8 +22,8 @@ fn line(text: &mut String, label: &str, e: &Evaluation) {
     let _ = writeln!(
         text,
         "  {label:<9} {}: success {}/{} ({:.1} %), time per insertion {}, mean insertion {}, \
-         contact {}, convergence {}, peak force {:.2} N (mean {:.2} N), peak f_z {:.2} N \
-         against the theory's {:.2} N",
+         contact {}, convergence {}, corrections {:.2}, peak force {:.2} N (mean {:.2} N), \
+         peak f_z {:.2} N against the theory's {:.2} N{}",
         e.point.describe(),
         e.successes,
         e.attempts,
@@ -32,11 +32,27 @@ fn line(text: &mut String, label: &str, e: &Evaluation) {
         seconds(e.mean_time_to_insertion_s),
         seconds(e.mean_time_to_contact_s),
         seconds(e.mean_time_to_convergence_s),
+        e.mean_corrections,
         e.peak_force_n,
         e.mean_peak_force_n,
         e.peak_fz_n,
         e.bound_n,
+        match e.model.as_ref().and_then(|m| m.fallback.as_ref()) {
+            Some(why) => format!(" (its own rows could not be fitted, {why}: the prior alone)"),
+            None => String::new(),
+        },
     );
+}
+
+/// What the attempts act on, in words.
+fn acting_on(params: &DesignParams) -> String {
+    match params.predictor {
+        pih_lab::design::PredictorChoice::Trained => format!(
+            "models trained per point ({} episodes, adapted from a prior of {})",
+            params.model_episodes, params.prior_episodes
+        ),
+        pih_lab::design::PredictorChoice::Oracle => "the oracle".to_string(),
+    }
 }
 
 /// Runs the command; returns the text for standard output.
@@ -50,6 +66,9 @@ pub fn run(args: &DesignArgs) -> Result<String, CliError> {
         verify_attempts: args.verify_attempts,
         seed: args.seed,
         estimator_error_mm: args.estimator_error_mm,
+        predictor: args.predictor,
+        model_episodes: args.model_episodes,
+        prior_episodes: args.prior_episodes,
         speed_m_s: [args.min_speed_mm_s * 1e-3, args.max_speed_mm_s * 1e-3],
         ..DesignParams::new(*config, args.controller, args.max_force)
     }
@@ -70,8 +89,12 @@ pub fn run(args: &DesignArgs) -> Result<String, CliError> {
     let mut text = String::new();
     let _ = writeln!(
         text,
-        "design for a peak force below {} N: {} attempts per point, {} to verify ({wall:.0} s)",
-        params.max_force_n, params.attempts, params.verify_attempts
+        "design for a peak force below {} N: {} attempts per point, {} to verify, the policy \
+         acting on {} ({wall:.0} s)",
+        params.max_force_n,
+        params.attempts,
+        params.verify_attempts,
+        acting_on(&params)
     );
     for s in &report.searches {
         let _ = writeln!(
@@ -98,8 +121,9 @@ pub fn run(args: &DesignArgs) -> Result<String, CliError> {
         None => {
             let _ = writeln!(
                 text,
-                "  no point kept the peak force below {} N on the verification attempts \
-                 ({} tried): raise --max-force, --budget or --grid",
+                "  no point kept the peak force below {} N and inserted as reliably as the \
+                 configuration's own on the verification attempts ({} tried): raise --max-force, \
+                 --budget, --grid or --model-episodes",
                 params.max_force_n,
                 report.verifications.len()
             );
@@ -153,9 +177,10 @@ fn speeds(
     let mut text = String::new();
     let _ = writeln!(
         text,
-        "{} attempts per speed, force limit {} N ({:.0} s)",
+        "{} attempts per speed, force limit {} N, the policy acting on {} ({:.0} s)",
         params.attempts,
         params.max_force_n,
+        acting_on(params),
         started.elapsed().as_secs_f64()
     );
     let _ = writeln!(
