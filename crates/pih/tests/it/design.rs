@@ -12,16 +12,15 @@ use crate::common::{assert_png, assert_svg, input_error, json, ok, ok_env, read,
 /// Small model collections, so that every point still trains its own models.
 const SMALL_MODELS: [&str; 4] = ["--model-episodes", "12", "--prior-episodes", "80"];
 
-#[test]
-fn a_small_design_is_feasible_verified_and_loads_as_a_config() {
-    let dir = scratch(module_path!(), "small");
-    let out = dir.join("design");
-    let text = ok(&[
+/// Runs a small linear design (a 2³ grid, 6 BO evaluations, 3 attempts per point, 50 to verify)
+/// under `max_force` N into `out`, with `extra` flags; returns its standard output.
+fn small_linear_design(max_force: &str, extra: &[&str], out: &Path) -> String {
+    let mut args = vec![
         "design",
         "--controller",
         "linear",
         "--max-force",
-        "15",
+        max_force,
         "--budget",
         "6",
         "--grid",
@@ -30,11 +29,17 @@ fn a_small_design_is_feasible_verified_and_loads_as_a_config() {
         "3",
         "--verify-attempts",
         "50",
-        "--predictor",
-        "oracle",
-        "--out",
-        s(&out),
-    ]);
+    ];
+    args.extend(extra);
+    args.extend(["--out", s(out)]);
+    ok(&args)
+}
+
+#[test]
+fn a_small_design_is_feasible_verified_and_loads_as_a_config() {
+    let dir = scratch(module_path!(), "small");
+    let out = dir.join("design");
+    let text = small_linear_design("15", &["--predictor", "oracle"], &out);
     assert!(text.contains("chosen"), "{text}");
     let d = json(&out.join("design.json"));
     let v = &d["verified"];
@@ -99,27 +104,11 @@ fn a_small_design_is_feasible_verified_and_loads_as_a_config() {
 fn a_small_design_on_trained_models_is_verified_as_reliable_as_the_defaults() {
     let dir = scratch(module_path!(), "trained");
     let out = dir.join("design");
-    let text = ok(&[
-        "design",
-        "--controller",
-        "linear",
-        "--max-force",
+    let text = small_linear_design(
         "25",
-        "--budget",
-        "6",
-        "--grid",
-        "2",
-        "--attempts",
-        "3",
-        "--verify-attempts",
-        "50",
-        "--model-episodes",
-        "20",
-        "--prior-episodes",
-        "120",
-        "--out",
-        s(&out),
-    ]);
+        &["--model-episodes", "20", "--prior-episodes", "120"],
+        &out,
+    );
     assert!(text.contains("models trained per point"), "{text}");
     assert!(text.contains("chosen"), "{text}");
     let d = json(&out.join("design.json"));
@@ -298,11 +287,10 @@ fn a_killed_design_resumes_to_the_same_files() {
         !killed.join("design.json").exists(),
         "the design finished before it could be killed"
     );
-    let argv = |out: &Path| args(out);
-    let resumed = argv(&killed);
-    ok(&resumed.iter().map(String::as_str).collect::<Vec<_>>());
-    let fresh = argv(&whole);
-    ok(&fresh.iter().map(String::as_str).collect::<Vec<_>>());
+    for out in [&killed, &whole] {
+        let argv = args(out);
+        ok(&argv.iter().map(String::as_str).collect::<Vec<_>>());
+    }
     assert!(
         read(&killed.join("design.json")) == read(&whole.join("design.json")),
         "the resumed design.json differs from the uninterrupted one"
