@@ -15,6 +15,13 @@
 //!
 //! The integrator is implicit, so [`ContactModel::evaluate`] also returns the contact's stiffness
 //! and damping projected for a step of length h. Nothing here allocates after construction.
+//!
+//! Most samples are far from contact most of the time, and a control step moves the peg by
+//! micrometres. The model therefore keeps a list of the samples that could touch before the peg
+//! has moved a set distance (a Verlet list, as molecular dynamics keeps its neighbours), and
+//! tests only those until the distance travelled, bounded from the poses, uses it up. The list
+//! holds every sample a full pass would test, in the same order, so the wrench and the stiffness
+//! are those of the full pass bit for bit.
 
 use nalgebra::{Matrix3, Matrix6, Point3, Rotation3, Vector3, Vector6};
 
@@ -86,6 +93,72 @@ struct EdgeArc {
 /// Largest number of edge samples in one culling arc.
 const EDGE_ARC_SAMPLES: usize = 6;
 
+/// How much closer than contact (beyond the step's reach) a sample may be and still be left out
+/// of the list of candidates, m. A larger margin gathers the list less often and tests more
+/// samples at each step. At this one a gathering is rare (one step in 37 along the unit test's
+/// path; 60 in the 24,300 steps of `pih bench --steps 2000`, its approach included) and the list
+/// holds few samples beyond those in contact (48 for 42 while the peg rests on the edge).
+const GATHER_MARGIN: f64 = 3e-4;
+
+/// The samples that may touch the fixture before the peg has moved `margin` from where they were
+/// gathered, and how far it has moved since.
+#[derive(Debug, Clone)]
+struct Candidates {
+    /// Indices of peg-surface samples, ascending. Its capacity is every sample's: no push
+    /// allocates.
+    surface: Vec<u32>,
+    /// Indices of fixture-edge samples, ascending, with the same capacity.
+    edges: Vec<u32>,
+    /// Distance from contact beyond which a sample was left out, m.
+    margin: f64,
+    /// Upper bound of how far any sample (of either body) has moved relative to the other body
+    /// since the gathering, m.
+    travel: f64,
+    /// Sum of the translations of O since the gathering, m.
+    shift: f64,
+    /// Farthest distance of an edge sample from O at the gathering, m.
+    far: f64,
+    /// Pose (p, R) at the last evaluation; absent before the first.
+    last: Option<(Vector3<f64>, Matrix3<f64>)>,
+}
+
+impl Candidates {
+    fn new(surface: usize, edges: usize) -> Self {
+        Self {
+            surface: Vec::with_capacity(surface),
+            edges: Vec::with_capacity(edges),
+            margin: 0.0,
+            travel: 0.0,
+            shift: 0.0,
+            far: 0.0,
+            last: None,
+        }
+    }
+
+    /// Accounts for the move to (p, R) and says whether the list still holds every sample that
+    /// can come within `reach` of contact in the coming step. `extent` bounds the distance of the
+    /// peg's samples from O, m.
+    fn still_cover(
+        &mut self,
+        p: &Vector3<f64>,
+        rm: &Matrix3<f64>,
+        reach: f64,
+        extent: f64,
+    ) -> bool {
+        let Some((p0, r0)) = self.last.replace((*p, *rm)) else {
+            return false;
+        };
+        // A point at r from O moves by at most |Δp| + ‖ΔR‖ |r|; the Frobenius norm bounds the
+        // spectral one. A fixture point is at most `far` plus the shifts since from O.
+        let dp = (p - p0).norm();
+        self.shift += dp;
+        let lever = extent.max(self.far + self.shift);
+        self.travel += dp + (rm - r0).norm() * lever;
+        // Written so that a NaN pose gathers again.
+        self.travel + reach <= self.margin
+    }
+}
+
 /// The contact model's parameters and state for one peg against one fixture.
 #[derive(Debug, Clone)]
 pub struct ContactModel {
@@ -109,6 +182,8 @@ pub struct ContactModel {
     clear_radius2: f64,
     /// Farthest distance of a surface sample from O, m.
     extent: f64,
+    /// The samples that can touch in the coming steps.
+    candidates: Candidates,
 }
 
 impl ContactModel {
@@ -152,6 +227,7 @@ impl ContactModel {
             .iter()
             .map(|s| s.position.coords.norm())
             .fold(0.0, f64::max);
+        let candidates = Candidates::new(surface.samples.len(), edges.len());
         Self {
             surface,
             shape,
@@ -166,6 +242,7 @@ impl ContactModel {
             side_start,
             clear_radius2,
             extent,
+            candidates,
         }
     }
 
@@ -182,6 +259,8 @@ impl ContactModel {
 
     /// Evaluates the contact for the body at position `p` (of O, W) and orientation `rot` (P to W)
     /// moving with velocity `v` and angular velocity `w` (W), for an implicit step of length `h`.
+    /// The fixture must be the one whose edges the model holds, at every call: the model
+    /// remembers which samples can touch it.
     ///
     /// Samples not yet touching but closing a gap the step would cross are included with their
     /// stiffness and the (pulling) force of the linear model at their gap, so that a step that
@@ -200,8 +279,6 @@ impl ContactModel {
         self.step += 1;
         self.active_len = 0;
         let rm: Matrix3<f64> = *rot.matrix();
-        let axis = rm.column(2).into_owned();
-        let tilt = (1.0 - axis.z * axis.z).max(0.0).sqrt();
         let top = fixture.top();
         let (kf, damping) = (self.params.foundation_modulus, self.params.damping);
         let mut sums = Sums::default();
@@ -210,125 +287,94 @@ impl ContactModel {
         // No point of the peg moves farther than this during the step.
         let reach = h * (v.norm() + w.norm() * self.extent);
 
+        if !self.candidates.still_cover(p, &rm, reach, self.extent) {
+            self.gather(fixture, p, &rm, reach);
+        }
+
         // Peg surface against the fixture's faces.
-        for ring_index in 0..self.surface.rings.len() {
-            let ring = &self.surface.rings[ring_index];
-            let z_min = p.z + axis.z * ring.height - ring.radius * tilt;
-            if z_min > top + reach {
-                // Side rings only climb: once one clears the fixture, the rest do too.
-                if ring_index >= self.side_start && axis.z > 0.0 {
-                    break;
-                }
+        for slot in 0..self.candidates.surface.len() {
+            let index = self.candidates.surface[slot] as usize;
+            let s = self.surface.samples[index];
+            let r = mat_vec(&rm, &s.position.coords);
+            let x = Point3::from(p + r);
+            if x.z >= top + reach {
                 continue;
             }
-            // A ring whose circle fits in a ball clear of the fixture (a face ring over the hole).
-            let footprint = self.surface.arcs[ring.arcs.start].footprint;
-            let centre = Point3::from(p + axis * ring.height);
-            if fixture.distance_bound(&centre) > ring.radius + fixture.margin(footprint) + reach {
+            let normal = mat_vec(&rm, &s.normal);
+            let Some(pen) = fixture.contact(&x, &normal, s.footprint, reach) else {
+                continue;
+            };
+            let n = pen.normal;
+            let vi = v + w.cross(&r);
+            let rate = -vi.dot(&n);
+            if pen.depth <= 0.0 && pen.depth + h * rate <= 0.0 {
                 continue;
             }
-            for arc_index in ring.arcs.clone() {
-                let arc = &self.surface.arcs[arc_index];
-                let c = p + mat_vec(&rm, &arc.centre.coords);
-                if c.z - arc.radius > top + reach
-                    || fixture.distance_bound(&Point3::from(c))
-                        > arc.radius + fixture.margin(arc.footprint) + reach
-                {
-                    continue;
+            let k = kf * s.area * pen.coverage;
+            let law = if pen.depth > 0.0 {
+                let f = k * pen.depth * (1.0 + damping * rate);
+                NormalLaw {
+                    f_n: f,
+                    f_lin: f,
+                    k_n: k * (1.0 + damping * rate),
+                    k_t: self.params.tangential_ratio * k,
+                    energy: 0.5 * k * pen.depth * pen.depth,
                 }
-                for index in arc.samples.clone() {
-                    let s = self.surface.samples[index];
-                    let r = mat_vec(&rm, &s.position.coords);
-                    let x = Point3::from(p + r);
-                    if x.z >= top + reach {
-                        continue;
-                    }
-                    let normal = mat_vec(&rm, &s.normal);
-                    let Some(pen) = fixture.contact(&x, &normal, s.footprint, reach) else {
-                        continue;
-                    };
-                    let n = pen.normal;
-                    let vi = v + w.cross(&r);
-                    let rate = -vi.dot(&n);
-                    if pen.depth <= 0.0 && pen.depth + h * rate <= 0.0 {
-                        continue;
-                    }
-                    let k = kf * s.area * pen.coverage;
-                    let law = if pen.depth > 0.0 {
-                        let f = k * pen.depth * (1.0 + damping * rate);
-                        NormalLaw {
-                            f_n: f,
-                            f_lin: f,
-                            k_n: k * (1.0 + damping * rate),
-                            k_t: self.params.tangential_ratio * k,
-                            energy: 0.5 * k * pen.depth * pen.depth,
-                        }
-                    } else {
-                        NormalLaw {
-                            f_n: 0.0,
-                            f_lin: k * pen.depth,
-                            k_n: k,
-                            k_t: 0.0,
-                            energy: 0.0,
-                        }
-                    };
-                    self.add(&mut sums, index, r, n, vi, law, h_prev);
+            } else {
+                NormalLaw {
+                    f_n: 0.0,
+                    f_lin: k * pen.depth,
+                    k_n: k,
+                    k_t: 0.0,
+                    energy: 0.0,
                 }
-            }
+            };
+            self.add(&mut sums, index, r, n, vi, law, h_prev);
         }
 
         // The fixture's rounded edges against the peg. Their line load starts softly (as δ^1.5),
         // so they need no speculative treatment.
         let rt = rm.transpose();
         let offset = self.surface.samples.len();
-        for arc_index in 0..self.edge_arcs.len() {
-            let arc = &self.edge_arcs[arc_index];
-            if self
-                .shape
-                .distance_bound(&Point3::from(mat_vec(&rt, &(arc.centre.coords - p))))
-                > arc.radius
+        for slot in 0..self.candidates.edges.len() {
+            let e = self.candidates.edges[slot] as usize;
+            let edge = self.edges[e];
+            let x = Point3::from(mat_vec(&rt, &(edge.position.coords - p)));
+            // Below the tip's plane, or wide of the side: clear of the peg.
+            if x.z <= -edge.radius
+                || x.x * x.x + x.y * x.y >= self.clear_radius2
+                || self.shape.distance_bound(&x) >= edge.radius
             {
                 continue;
             }
-            for e in arc.samples.clone() {
-                let edge = self.edges[e];
-                let x = Point3::from(mat_vec(&rt, &(edge.position.coords - p)));
-                // Below the tip's plane, or wide of the side: clear of the peg.
-                if x.z <= -edge.radius
-                    || x.x * x.x + x.y * x.y >= self.clear_radius2
-                    || self.shape.distance_bound(&x) >= edge.radius
-                {
-                    continue;
-                }
-                let (d, g) = self.shape.signed_distance(&x);
-                if d >= edge.radius {
-                    continue;
-                }
-                // The fillet meets the peg along -g; that must be one of the fillet's own normals,
-                // not one of the faces it joins (those contacts belong to the surface samples).
-                let n = -mat_vec(&rm, &g);
-                let [na, nb] = edge.normals;
-                let spine = na.cross(&nb);
-                if na.cross(&n).dot(&spine) < 0.0 || n.cross(&nb).dot(&spine) < 0.0 {
-                    continue;
-                }
-                let depth = edge.radius - d;
-                let r = edge.position.coords + n * d - p;
-                let vi = v + w.cross(&r);
-                let rate = -vi.dot(&n);
-                let width = (2.0 * edge.radius * depth).sqrt();
-                let q = 4.0 / 3.0 * kf * depth * width * edge.length;
-                let k_n = 2.0 * kf * width * edge.length;
-                let f = q * (1.0 + damping * rate);
-                let law = NormalLaw {
-                    f_n: f,
-                    f_lin: f,
-                    k_n: k_n * (1.0 + damping * rate),
-                    k_t: self.params.tangential_ratio * k_n,
-                    energy: 0.4 * q * depth,
-                };
-                self.add(&mut sums, offset + e, r, n, vi, law, h_prev);
+            let (d, g) = self.shape.signed_distance(&x);
+            if d >= edge.radius {
+                continue;
             }
+            // The fillet meets the peg along -g; that must be one of the fillet's own normals,
+            // not one of the faces it joins (those contacts belong to the surface samples).
+            let n = -mat_vec(&rm, &g);
+            let [na, nb] = edge.normals;
+            let spine = na.cross(&nb);
+            if na.cross(&n).dot(&spine) < 0.0 || n.cross(&nb).dot(&spine) < 0.0 {
+                continue;
+            }
+            let depth = edge.radius - d;
+            let r = edge.position.coords + n * d - p;
+            let vi = v + w.cross(&r);
+            let rate = -vi.dot(&n);
+            let width = (2.0 * edge.radius * depth).sqrt();
+            let q = 4.0 / 3.0 * kf * depth * width * edge.length;
+            let k_n = 2.0 * kf * width * edge.length;
+            let f = q * (1.0 + damping * rate);
+            let law = NormalLaw {
+                f_n: f,
+                f_lin: f,
+                k_n: k_n * (1.0 + damping * rate),
+                k_t: self.params.tangential_ratio * k_n,
+                energy: 0.4 * q * depth,
+            };
+            self.add(&mut sums, offset + e, r, n, vi, law, h_prev);
         }
 
         let mut k = Matrix6::zeros();
@@ -361,6 +407,92 @@ impl ContactModel {
             elastic_energy: sums.energy,
             active: self.active_len,
         }
+    }
+
+    /// Gathers the candidates at the pose (p, R) of O: every sample that is within the margin of
+    /// contact, the margin being [`GATHER_MARGIN`] beyond the coming step's `reach`. The tests are
+    /// those of a full pass with the margin in place of the reach. Each compares a lower bound of
+    /// a distance that changes by no more than the samples move, so a sample left out cannot
+    /// pass the full pass's tests until the samples have travelled the margin less the reach.
+    fn gather<F: Fixture + ?Sized>(
+        &mut self,
+        fixture: &F,
+        p: &Vector3<f64>,
+        rm: &Matrix3<f64>,
+        reach: f64,
+    ) {
+        let margin = reach + GATHER_MARGIN;
+        let list = &mut self.candidates;
+        list.surface.clear();
+        list.edges.clear();
+        list.margin = margin;
+        list.travel = 0.0;
+        list.shift = 0.0;
+        let axis = rm.column(2).into_owned();
+        let tilt = (1.0 - axis.z * axis.z).max(0.0).sqrt();
+        let top = fixture.top();
+        for ring_index in 0..self.surface.rings.len() {
+            let ring = &self.surface.rings[ring_index];
+            let z_min = p.z + axis.z * ring.height - ring.radius * tilt;
+            if z_min > top + margin {
+                // Side rings only climb: once one clears the fixture, the rest do too.
+                if ring_index >= self.side_start && axis.z > 0.0 {
+                    break;
+                }
+                continue;
+            }
+            // A ring whose circle fits in a ball clear of the fixture (a face ring over the hole).
+            let footprint = self.surface.arcs[ring.arcs.start].footprint;
+            let centre = Point3::from(p + axis * ring.height);
+            if fixture.distance_bound(&centre) > ring.radius + fixture.margin(footprint) + margin {
+                continue;
+            }
+            for arc_index in ring.arcs.clone() {
+                let arc = &self.surface.arcs[arc_index];
+                let c = p + mat_vec(rm, &arc.centre.coords);
+                if c.z - arc.radius > top + margin
+                    || fixture.distance_bound(&Point3::from(c))
+                        > arc.radius + fixture.margin(arc.footprint) + margin
+                {
+                    continue;
+                }
+                for index in arc.samples.clone() {
+                    let s = &self.surface.samples[index];
+                    let x = Point3::from(p + mat_vec(rm, &s.position.coords));
+                    if x.z < top + margin
+                        && fixture.distance_bound(&x) <= fixture.margin(s.footprint) + margin
+                    {
+                        list.surface.push(index as u32);
+                    }
+                }
+            }
+        }
+
+        let rt = rm.transpose();
+        let clear = self.clear_radius2.sqrt() + margin;
+        let mut far: f64 = 0.0;
+        for arc in &self.edge_arcs {
+            let offset = arc.centre.coords - p;
+            far = far.max(offset.norm() + arc.radius);
+            if self
+                .shape
+                .distance_bound(&Point3::from(mat_vec(&rt, &offset)))
+                > arc.radius + margin
+            {
+                continue;
+            }
+            for e in arc.samples.clone() {
+                let edge = &self.edges[e];
+                let x = Point3::from(mat_vec(&rt, &(edge.position.coords - p)));
+                if x.z > -edge.radius - margin
+                    && x.x * x.x + x.y * x.y < clear * clear
+                    && self.shape.distance_bound(&x) < edge.radius + margin
+                {
+                    list.edges.push(e as u32);
+                }
+            }
+        }
+        list.far = far;
     }
 
     /// Adds one sample: its stick state, its wrench about O and its stiffness.
@@ -477,3 +609,85 @@ fn mat_vec(m: &Matrix3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
 /// Positions of the (z, rx, ry) block's lower-triangle entries (2,2), (3,2), (3,3), (4,2), (4,3),
 /// (4,4) in the row-major packed lower triangle of a 6x6 matrix.
 const LOWER_ZXY: [usize; 6] = [5, 8, 9, 12, 13, 14];
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::{Rotation3, Vector2, Vector3};
+
+    use super::ContactModel;
+    use crate::TestBedConfig;
+    use crate::fixture::{Fixture, HolePlate};
+    use crate::peg::{PegShape, PegSurface};
+    use crate::testbed::EDGE_SPACING;
+
+    /// Waypoints of O (m) and of the tilt about x and y (rad): down onto the top face across the
+    /// hole's edge, tilted, slid over the edge and into the hole, pressed on its wall, twisted,
+    /// and lifted out.
+    const PATH: [[f64; 5]; 8] = [
+        [0.0009, 0.0003, 0.0004, 0.0, 0.0],
+        [0.0009, 0.0003, -0.000_02, 0.0, 0.0],
+        [0.0009, 0.0003, -0.000_03, 0.0, 0.03],
+        [0.0006, -0.0002, -0.000_01, 0.02, 0.03],
+        [0.0003, -0.0001, -0.0015, 0.01, -0.01],
+        [0.000_52, 0.0001, -0.004, -0.005, 0.0],
+        [0.000_52, 0.0001, -0.004, -0.01, 0.01],
+        [0.0008, 0.0004, 0.0006, 0.0, 0.0],
+    ];
+
+    /// The list of candidates changes how many samples are tested, never the answer: along a
+    /// path through every kind of contact, keeping it gives the loads of gathering it afresh at
+    /// every step, bit for bit.
+    #[test]
+    fn the_candidate_list_gives_the_full_pass_bit_for_bit() {
+        for chamfer in [0.0, 0.0004] {
+            let mut cfg = TestBedConfig::default();
+            cfg.hole.chamfer = chamfer;
+            let plate = HolePlate::new(&cfg.hole, Vector2::zeros());
+            let res = cfg.contact.resolution;
+            let model = ContactModel::new(
+                PegSurface::new(&cfg.peg, res),
+                PegShape::new(&cfg.peg),
+                plate.edges(EDGE_SPACING * res),
+                cfg.contact,
+            );
+            let (mut kept, mut fresh) = (model.clone(), model);
+            let h = cfg.timing.dt;
+            let (mut gathers, mut steps, mut touching) = (0, 0, 0);
+            // A chamfer widens the opening: the peg meets the top face farther out.
+            let path = PATH.map(|[x, y, z, rx, ry]| {
+                let x = if z > -1e-4 { x + chamfer } else { x };
+                [x, y, z, rx, ry]
+            });
+            for leg in path.windows(2) {
+                let (a, b) = (leg[0], leg[1]);
+                // About 5 µm a step, as a peg moving at a few mm/s.
+                let n = ((Vector3::new(b[0] - a[0], b[1] - a[1], b[2] - a[2]).norm() / 5e-6).ceil()
+                    as usize)
+                    .max(100);
+                let v = Vector3::new(b[0] - a[0], b[1] - a[1], b[2] - a[2]) / (n as f64 * h);
+                let w = Vector3::new(b[3] - a[3], b[4] - a[4], 0.0) / (n as f64 * h);
+                for i in 0..n {
+                    let t = i as f64 / n as f64;
+                    let q: [f64; 5] = std::array::from_fn(|j| a[j] + t * (b[j] - a[j]));
+                    let p = Vector3::new(q[0], q[1], q[2]);
+                    let rot = Rotation3::from_euler_angles(q[3], q[4], 0.0);
+                    fresh.candidates.last = None;
+                    let one = kept.evaluate(&plate, &p, &rot, &v, &w, h);
+                    let two = fresh.evaluate(&plate, &p, &rot, &v, &w, h);
+                    assert_eq!(one, two, "chamfer {chamfer}, step {steps}");
+                    gathers += usize::from(kept.candidates.travel == 0.0);
+                    touching += usize::from(one.active > 0);
+                    steps += 1;
+                }
+            }
+            assert!(
+                touching > steps / 3,
+                "{touching} of {steps} steps in contact"
+            );
+            assert!(
+                gathers * 10 < steps,
+                "the list was gathered {gathers} times in {steps} steps"
+            );
+        }
+    }
+}
