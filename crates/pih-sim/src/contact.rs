@@ -93,11 +93,12 @@ struct EdgeArc {
 /// Largest number of edge samples in one culling arc.
 const EDGE_ARC_SAMPLES: usize = 6;
 
-/// How much closer than contact (beyond the step's reach) a sample may be and still be left out
-/// of the list of candidates, m. A larger margin gathers the list less often and tests more
+/// How far from contact, beyond the step's reach, a sample may be and still be put on the list of
+/// candidates, m. A larger margin gathers the list less often and tests more
 /// samples at each step. At this one a gathering is rare (one step in 37 along the unit test's
 /// path; 60 in the 24,300 steps of `pih bench --steps 2000`, its approach included) and the list
-/// holds few samples beyond those in contact (48 for 42 while the peg rests on the edge).
+/// holds few samples beyond those in contact (48, of which 37 touch, while the peg rests on the
+/// edge).
 const GATHER_MARGIN: f64 = 3e-4;
 
 /// The samples that may touch the fixture before the peg has moved `margin` from where they were

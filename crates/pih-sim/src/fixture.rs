@@ -240,6 +240,9 @@ impl Fixture for HolePlate {
         footprint + self.edge_radius
     }
 
+    // Called for every candidate sample of every step; inlined into the contact integral's loop
+    // it costs 2.3 % fewer instructions a control cycle (`pih bench` under callgrind).
+    #[inline(always)]
     fn contact(
         &self,
         p: &Point3<f64>,
