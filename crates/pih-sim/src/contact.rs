@@ -94,11 +94,10 @@ struct EdgeArc {
 const EDGE_ARC_SAMPLES: usize = 6;
 
 /// How far from contact, beyond the step's reach, a sample may be and still be put on the list of
-/// candidates, m. A larger margin gathers the list less often and tests more
-/// samples at each step. At this one a gathering is rare (one step in 37 along the unit test's
-/// path; 60 in the 24,300 steps of `pih bench --steps 2000`, its approach included) and the list
-/// holds few samples beyond those in contact (48, of which 37 touch, while the peg rests on the
-/// edge).
+/// candidates, m. A larger margin gathers the list less often and tests more samples at each
+/// step. At this one a gathering is rare (one step in 37 along the unit test's path; 60 in the
+/// 24,300 steps of `pih bench --steps 2000`, its approach included) and the list holds few
+/// samples beyond those in contact (48, of which 37 touch, while the peg rests on the edge).
 const GATHER_MARGIN: f64 = 3e-4;
 
 /// The samples that may touch the fixture before the peg has moved `margin` from where they were
