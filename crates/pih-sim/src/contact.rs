@@ -660,11 +660,10 @@ mod tests {
             });
             for leg in path.windows(2) {
                 let (a, b) = (leg[0], leg[1]);
+                let d = Vector3::new(b[0] - a[0], b[1] - a[1], b[2] - a[2]);
                 // About 5 µm a step, as a peg moving at a few mm/s.
-                let n = ((Vector3::new(b[0] - a[0], b[1] - a[1], b[2] - a[2]).norm() / 5e-6).ceil()
-                    as usize)
-                    .max(100);
-                let v = Vector3::new(b[0] - a[0], b[1] - a[1], b[2] - a[2]) / (n as f64 * h);
+                let n = ((d.norm() / 5e-6).ceil() as usize).max(100);
+                let v = d / (n as f64 * h);
                 let w = Vector3::new(b[3] - a[3], b[4] - a[4], 0.0) / (n as f64 * h);
                 for i in 0..n {
                     let t = i as f64 / n as f64;
