@@ -45,8 +45,6 @@ pub struct ContactLoad {
     pub step_matrix: Matrix6<f64>,
     /// K·[v; ω]: the contact's stiffness applied to the body's velocity.
     pub stiffness_velocity: Vector6<f64>,
-    /// Elastic energy stored in the contact (normal and stick springs), J.
-    pub elastic_energy: f64,
     /// Number of samples in contact or about to be.
     pub active: usize,
 }
@@ -62,8 +60,17 @@ struct NormalLaw {
     k_n: f64,
     /// Tangential stiffness, N/m.
     k_t: f64,
-    /// Stored energy, J.
+    /// Stored energy, J (computed only where it is asked for).
     energy: f64,
+}
+
+/// A sample's tangential stick state.
+#[derive(Debug, Clone, Copy, Default)]
+struct Stick {
+    /// Tangential elastic displacement relative to the other body, W, m.
+    anchor: Vector3<f64>,
+    /// Step at which the sample was last in contact, to forget the state after separation.
+    last_contact: u64,
 }
 
 /// Sums of one evaluation.
@@ -80,6 +87,8 @@ struct Sums {
     s1: Vector3<f64>,
     s2: [f64; 6],
     energy: f64,
+    /// Samples in contact or about to be.
+    active: usize,
 }
 
 /// A run of consecutive edge samples with a sphere (W) that contains them.
@@ -167,12 +176,8 @@ pub struct ContactModel {
     edges: Vec<EdgeSample>,
     edge_arcs: Vec<EdgeArc>,
     params: ContactConfig,
-    /// Tangential elastic displacement of each sample (surface samples, then edge samples)
-    /// relative to the other body, W, m.
-    anchors: Vec<Vector3<f64>>,
-    /// Step at which each sample was last in contact, to forget stick states after separation.
-    last_contact: Vec<u64>,
-    active_len: usize,
+    /// Stick state of each sample: surface samples, then edge samples.
+    sticks: Vec<Stick>,
     step: u64,
     /// Length of the previous step, s: the stick states advance by it at the next evaluation.
     last_h: f64,
@@ -234,9 +239,7 @@ impl ContactModel {
             edges,
             edge_arcs,
             params,
-            anchors: vec![Vector3::zeros(); n],
-            last_contact: vec![0; n],
-            active_len: 0,
+            sticks: vec![Stick::default(); n],
             step: 1,
             last_h: 0.0,
             side_start,
@@ -276,8 +279,37 @@ impl ContactModel {
         w: &Vector3<f64>,
         h: f64,
     ) -> ContactLoad {
+        self.integrate::<false, F>(fixture, p, rot, v, w, h).0
+    }
+
+    /// [`Self::evaluate`], and the elastic energy the contact stores after the evaluation (normal
+    /// and stick springs), J. A diagnostic: the control cycle's evaluations leave the energy out,
+    /// which spares them 5 % of their instructions (`pih bench` under callgrind).
+    pub fn evaluate_with_energy<F: Fixture + ?Sized>(
+        &mut self,
+        fixture: &F,
+        p: &Vector3<f64>,
+        rot: &Rotation3<f64>,
+        v: &Vector3<f64>,
+        w: &Vector3<f64>,
+        h: f64,
+    ) -> (ContactLoad, f64) {
+        self.integrate::<true, F>(fixture, p, rot, v, w, h)
+    }
+
+    /// The evaluation, with the elastic energy where `ENERGY` (else 0).
+    #[inline(always)]
+    fn integrate<const ENERGY: bool, F: Fixture + ?Sized>(
+        &mut self,
+        fixture: &F,
+        p: &Vector3<f64>,
+        rot: &Rotation3<f64>,
+        v: &Vector3<f64>,
+        w: &Vector3<f64>,
+        h: f64,
+    ) -> (ContactLoad, f64) {
         self.step += 1;
-        self.active_len = 0;
+        let (step, friction) = (self.step, self.params.friction);
         let rm: Matrix3<f64> = *rot.matrix();
         let top = fixture.top();
         let (kf, damping) = (self.params.foundation_modulus, self.params.damping);
@@ -292,9 +324,9 @@ impl ContactModel {
         }
 
         // Peg surface against the fixture's faces.
-        for slot in 0..self.candidates.surface.len() {
-            let index = self.candidates.surface[slot] as usize;
-            let s = self.surface.samples[index];
+        for &index in &self.candidates.surface {
+            let index = index as usize;
+            let s = &self.surface.samples[index];
             let r = mat_vec(&rm, &s.position.coords);
             let x = Point3::from(p + r);
             if x.z >= top + reach {
@@ -329,16 +361,17 @@ impl ContactModel {
                     energy: 0.0,
                 }
             };
-            self.add(&mut sums, index, r, n, vi, law, h_prev);
+            let stick = &mut self.sticks[index];
+            add::<ENERGY>(&mut sums, stick, step, friction, r, n, vi, law, h_prev);
         }
 
         // The fixture's rounded edges against the peg. Their line load starts softly (as δ^1.5),
         // so they need no speculative treatment.
         let rt = rm.transpose();
         let offset = self.surface.samples.len();
-        for slot in 0..self.candidates.edges.len() {
-            let e = self.candidates.edges[slot] as usize;
-            let edge = self.edges[e];
+        for &e in &self.candidates.edges {
+            let e = e as usize;
+            let edge = &self.edges[e];
             let x = Point3::from(mat_vec(&rt, &(edge.position.coords - p)));
             // Below the tip's plane, or wide of the side: clear of the peg.
             if x.z <= -edge.radius
@@ -374,7 +407,8 @@ impl ContactModel {
                 k_t: self.params.tangential_ratio * k_n,
                 energy: 0.4 * q * depth,
             };
-            self.add(&mut sums, offset + e, r, n, vi, law, h_prev);
+            let stick = &mut self.sticks[offset + e];
+            add::<ENERGY>(&mut sums, stick, step, friction, r, n, vi, law, h_prev);
         }
 
         let mut k = Matrix6::zeros();
@@ -399,14 +433,14 @@ impl ContactModel {
             .copy_from(&(Matrix3::identity() * rr.trace() - rr));
         k += jtj;
         let twist = Vector6::new(v.x, v.y, v.z, w.x, w.y, w.z);
-        ContactLoad {
+        let load = ContactLoad {
             wrench: sums.wrench,
             solver_wrench: sums.wrench + sums.speculative,
             step_matrix: k * (h * h),
             stiffness_velocity: k * twist,
-            elastic_energy: sums.energy,
-            active: self.active_len,
-        }
+            active: sums.active,
+        };
+        (load, sums.energy)
     }
 
     /// Gathers the candidates at the pose (p, R) of O: every sample that is within the margin of
@@ -494,106 +528,110 @@ impl ContactModel {
         }
         list.far = far;
     }
+}
 
-    /// Adds one sample: its stick state, its wrench about O and its stiffness.
-    #[allow(clippy::too_many_arguments)]
-    #[inline(always)]
-    fn add(
-        &mut self,
-        sums: &mut Sums,
-        index: usize,
-        r: Vector3<f64>,
-        n: Vector3<f64>,
-        vi: Vector3<f64>,
-        law: NormalLaw,
-        h_prev: f64,
-    ) {
-        // Damping can pull a separating sample's force below zero: it then carries nothing.
-        let (f_n, f_lin, k_n) = if law.f_lin > 0.0 || law.f_n == 0.0 {
-            (law.f_n.max(0.0), law.f_lin, law.k_n)
-        } else {
-            (0.0, 0.0, 0.0)
-        };
-        let k_t = law.k_t;
-        // The stick state lives in the tangent plane of the current normal; a sample that was not
-        // in contact on the previous step starts unstrained.
-        let mut u = if self.last_contact[index] + 1 == self.step {
-            self.anchors[index] + vi * h_prev
+/// Adds one sample at step `step`: its stick state (Coulomb coefficient `friction`), its wrench
+/// about O and its stiffness.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn add<const ENERGY: bool>(
+    sums: &mut Sums,
+    stick: &mut Stick,
+    step: u64,
+    friction: f64,
+    r: Vector3<f64>,
+    n: Vector3<f64>,
+    vi: Vector3<f64>,
+    law: NormalLaw,
+    h_prev: f64,
+) {
+    // Damping can pull a separating sample's force below zero: it then carries nothing.
+    let (f_n, f_lin, k_n) = if law.f_lin > 0.0 || law.f_n == 0.0 {
+        (law.f_n.max(0.0), law.f_lin, law.k_n)
+    } else {
+        (0.0, 0.0, 0.0)
+    };
+    let k_t = law.k_t;
+    // The stick state lives in the tangent plane of the current normal; a sample that was not
+    // in contact on the previous step starts unstrained.
+    let mut u = if stick.last_contact + 1 == step {
+        stick.anchor + vi * h_prev
+    } else {
+        Vector3::zeros()
+    };
+    u -= n * n.dot(&u);
+    let mut f_t = -k_t * u;
+    let limit = friction * f_n;
+    let sticking = k_t > 0.0 && f_t.norm_squared() <= limit * limit;
+    if !sticking {
+        let norm = f_t.norm();
+        f_t = if norm > 0.0 {
+            f_t * (limit / norm)
         } else {
             Vector3::zeros()
         };
-        u -= n * n.dot(&u);
-        let mut f_t = -k_t * u;
-        let limit = self.params.friction * f_n;
-        let sticking = k_t > 0.0 && f_t.norm_squared() <= limit * limit;
-        if !sticking {
-            let norm = f_t.norm();
-            f_t = if norm > 0.0 {
-                f_t * (limit / norm)
-            } else {
-                Vector3::zeros()
-            };
-            u = if k_t > 0.0 {
-                -f_t / k_t
-            } else {
-                Vector3::zeros()
-            };
-        }
-        self.anchors[index] = u;
-        self.last_contact[index] = self.step;
-        let f = n * f_n + f_t;
-        let m = r.cross(&f);
-        sums.wrench += Vector6::new(f.x, f.y, f.z, m.x, m.y, m.z);
-        if f_lin != f_n {
-            // What the linear model adds: the pull of a closing gap.
-            let fl = n * (f_lin - f_n);
-            let ml = r.cross(&fl);
-            sums.speculative += Vector6::new(fl.x, fl.y, fl.z, ml.x, ml.y, ml.z);
-        }
-        sums.energy += law.energy + 0.5 * k_t * u.norm_squared();
-
-        // Stiffness Jᵀ (k_n n nᵀ + w_t (I - n nᵀ)) J with J = [I, -[r]×]: a rank-one term along
-        // g = [n; r × n] plus w_t Jᵀ J, kept as sums of w_t, w_t r and w_t r rᵀ. The tangential
-        // stiffness stays in whether the sample sticks or slips: dropping it on slip lets the step
-        // overshoot and the next one stick again, a two-cycle chatter of the lateral force.
-        let w_t = k_t;
-        let rn = r.cross(&n);
-        let g = [n.x, n.y, n.z, rn.x, rn.y, rn.z];
-        let weight = k_n - w_t;
-        if n.x == 0.0 && n.y == 0.0 {
-            // A horizontal face (most contacts): g = [0, 0, n_z, r_y n_z, -r_x n_z, 0].
-            for (k, (i, j)) in [(2, 2), (3, 2), (3, 3), (4, 2), (4, 3), (4, 4)]
-                .into_iter()
-                .enumerate()
-            {
-                sums.lower[LOWER_ZXY[k]] += weight * g[i] * g[j];
-            }
+        u = if k_t > 0.0 {
+            -f_t / k_t
         } else {
-            let mut k = 0;
-            for i in 0..6 {
-                let wi = weight * g[i];
-                for gj in &g[..=i] {
-                    sums.lower[k] += wi * gj;
-                    k += 1;
-                }
-            }
-        }
-        if w_t > 0.0 {
-            sums.s0 += w_t;
-            sums.s1 += r * w_t;
-            for (acc, x) in sums.s2.iter_mut().zip([
-                r.x * r.x,
-                r.y * r.x,
-                r.y * r.y,
-                r.z * r.x,
-                r.z * r.y,
-                r.z * r.z,
-            ]) {
-                *acc += x * w_t;
-            }
-        }
-        self.active_len += 1;
+            Vector3::zeros()
+        };
     }
+    stick.anchor = u;
+    stick.last_contact = step;
+    let f = n * f_n + f_t;
+    let m = r.cross(&f);
+    sums.wrench += Vector6::new(f.x, f.y, f.z, m.x, m.y, m.z);
+    if f_lin != f_n {
+        // What the linear model adds: the pull of a closing gap.
+        let fl = n * (f_lin - f_n);
+        let ml = r.cross(&fl);
+        sums.speculative += Vector6::new(fl.x, fl.y, fl.z, ml.x, ml.y, ml.z);
+    }
+    if ENERGY {
+        sums.energy += law.energy + 0.5 * k_t * u.norm_squared();
+    }
+
+    // Stiffness Jᵀ (k_n n nᵀ + w_t (I - n nᵀ)) J with J = [I, -[r]×]: a rank-one term along
+    // g = [n; r × n] plus w_t Jᵀ J, kept as sums of w_t, w_t r and w_t r rᵀ. The tangential
+    // stiffness stays in whether the sample sticks or slips: dropping it on slip lets the step
+    // overshoot and the next one stick again, a two-cycle chatter of the lateral force.
+    let w_t = k_t;
+    let rn = r.cross(&n);
+    let g = [n.x, n.y, n.z, rn.x, rn.y, rn.z];
+    let weight = k_n - w_t;
+    if n.x == 0.0 && n.y == 0.0 {
+        // A horizontal face (most contacts): g = [0, 0, n_z, r_y n_z, -r_x n_z, 0].
+        for (k, (i, j)) in [(2, 2), (3, 2), (3, 3), (4, 2), (4, 3), (4, 4)]
+            .into_iter()
+            .enumerate()
+        {
+            sums.lower[LOWER_ZXY[k]] += weight * g[i] * g[j];
+        }
+    } else {
+        let mut k = 0;
+        for i in 0..6 {
+            let wi = weight * g[i];
+            for gj in &g[..=i] {
+                sums.lower[k] += wi * gj;
+                k += 1;
+            }
+        }
+    }
+    if w_t > 0.0 {
+        sums.s0 += w_t;
+        sums.s1 += r * w_t;
+        for (acc, x) in sums.s2.iter_mut().zip([
+            r.x * r.x,
+            r.y * r.x,
+            r.y * r.y,
+            r.z * r.x,
+            r.z * r.y,
+            r.z * r.z,
+        ]) {
+            *acc += x * w_t;
+        }
+    }
+    sums.active += 1;
 }
 
 /// M v for a 3x3 matrix, written out: the hot loops' transforms compile to straight-line code.
@@ -612,7 +650,7 @@ const LOWER_ZXY: [usize; 6] = [5, 8, 9, 12, 13, 14];
 
 #[cfg(test)]
 mod tests {
-    use nalgebra::{Rotation3, Vector2, Vector3};
+    use nalgebra::{Rotation3, Vector2, Vector3, Vector6};
 
     use super::ContactModel;
     use crate::TestBedConfig;
@@ -688,5 +726,55 @@ mod tests {
                 "the list was gathered {gathers} times in {steps} steps"
             );
         }
+    }
+
+    /// The energy is left out of the control cycle's evaluations, nothing else: with it, the loads
+    /// are the same bit for bit; and pressed flat and straight onto the top face by δ, the
+    /// springs store ½ δ F_z (each carries k δ and stores ½ k δ²).
+    #[test]
+    fn the_energy_is_half_the_depth_times_the_force_and_changes_nothing() {
+        let cfg = TestBedConfig::default();
+        let plate = HolePlate::new(&cfg.hole, Vector2::zeros());
+        let res = cfg.contact.resolution;
+        let model = ContactModel::new(
+            PegSurface::new(&cfg.peg, res),
+            PegShape::new(&cfg.peg),
+            plate.edges(EDGE_SPACING * res),
+            cfg.contact,
+        );
+        let h = cfg.timing.dt;
+        let (rest, rot) = (Vector3::zeros(), Rotation3::identity());
+        for depth in [1e-6, 5e-6, 2e-5] {
+            let (mut plain, mut with) = (model.clone(), model.clone());
+            let p = Vector3::new(0.02, 0.0, -depth);
+            let load = plain.evaluate(&plate, &p, &rot, &rest, &rest, h);
+            let (same, energy) = with.evaluate_with_energy(&plate, &p, &rot, &rest, &rest, h);
+            assert_eq!(load, same);
+            assert!(load.active > 10 && load.wrench[2] > 0.0, "{load:?}");
+            let expected = 0.5 * depth * load.wrench[2];
+            assert!(
+                (energy - expected).abs() <= 1e-9 * expected,
+                "depth {depth}: {energy} J against {expected} J"
+            );
+        }
+        // Along the path through every kind of contact, stick springs included.
+        let (mut plain, mut with) = (model.clone(), model);
+        let mut stored = 0;
+        for leg in PATH.windows(2) {
+            let (a, b) = (leg[0], leg[1]);
+            for i in 0..200 {
+                let t = f64::from(i) / 200.0;
+                let q: [f64; 5] = std::array::from_fn(|j| a[j] + t * (b[j] - a[j]));
+                let p = Vector3::new(q[0], q[1], q[2]);
+                let rot = Rotation3::from_euler_angles(q[3], q[4], 0.0);
+                let v = Vector3::new(b[0] - a[0], b[1] - a[1], b[2] - a[2]) / (200.0 * h);
+                let load = plain.evaluate(&plate, &p, &rot, &v, &rest, h);
+                let (same, energy) = with.evaluate_with_energy(&plate, &p, &rot, &v, &rest, h);
+                assert_eq!(load, same);
+                assert!(energy >= 0.0 && (energy > 0.0) == (load.wrench != Vector6::zeros()));
+                stored += usize::from(energy > 0.0);
+            }
+        }
+        assert!(stored > 200, "energy stored on {stored} steps");
     }
 }

@@ -1,7 +1,7 @@
 //! The plant: body, stiffness controller, fixture, contact, sensor and the link's delays, stepped
 //! one control period at a time, with a real cell's errors ([`crate::realism`]) where drawn.
 
-use nalgebra::{Matrix3, Matrix6, Matrix6x3, UnitQuaternion, Vector2, Vector3, Vector6};
+use nalgebra::{Matrix3, Matrix6, Matrix6x3, Rotation3, UnitQuaternion, Vector2, Vector3, Vector6};
 use pih_core::Valid;
 
 use crate::body::{BodyState, RigidBody};
@@ -172,7 +172,8 @@ impl<F: Fixture> TestBed<F> {
             ..bed.state
         };
         let (frame, friction) = (bed.frame.as_ref(), bed.friction.as_ref());
-        let load = contact_load(&mut probe, &bed.fixture, &rest, frame, friction, bed.dt);
+        let (load, _) =
+            contact_load::<false, _>(&mut probe, &bed.fixture, &rest, frame, friction, bed.dt);
         let first = bed
             .sensor
             .read(&load.wrench, &bed.state, &Vector6::zeros(), 0.0);
@@ -185,7 +186,7 @@ impl<F: Fixture> TestBed<F> {
     fn evaluate(&mut self, h: f64) -> ContactLoad {
         let moved = self.contact_frame();
         let friction = self.friction.as_ref();
-        contact_load(
+        contact_load::<false, _>(
             &mut self.contact,
             &self.fixture,
             &self.state,
@@ -193,6 +194,7 @@ impl<F: Fixture> TestBed<F> {
             friction,
             h,
         )
+        .0
     }
 
     /// One control period: the command `command` ([x, y, z, rx, ry, rz], W) enters the link, the
@@ -316,7 +318,7 @@ impl<F: Fixture> TestBed<F> {
         let mut contact = self.contact.clone();
         let frame = self.contact_frame();
         let friction = self.friction.as_ref();
-        let load = contact_load(
+        let (_, contact_energy) = contact_load::<true, _>(
             &mut contact,
             &self.fixture,
             s,
@@ -329,7 +331,7 @@ impl<F: Fixture> TestBed<F> {
         });
         self.body.kinetic_energy(s)
             + self.stiffness.elastic_energy(&self.applied, s)
-            + load.elastic_energy
+            + contact_energy
             + mount
     }
 
@@ -364,21 +366,23 @@ impl<F: Fixture> TestBed<F> {
 
 /// The contact of the body in state `s` with `fixture` for a step of length h, about O in W's
 /// axes: with the peg and the fixture where `frame` puts them (none: where the robot thinks) and
-/// friction from `friction` at the tip's position on the fixture (none: the configured one).
-fn contact_load<F: Fixture>(
+/// friction from `friction` at the tip's position on the fixture (none: the configured one); and
+/// the contact's elastic energy where `ENERGY` (else 0), J.
+fn contact_load<const ENERGY: bool, F: Fixture>(
     contact: &mut ContactModel,
     fixture: &F,
     s: &BodyState,
     frame: Option<&ContactFrame>,
     friction: Option<&FrictionField>,
     h: f64,
-) -> ContactLoad {
+) -> (ContactLoad, f64) {
     let rot = s.orientation.to_rotation_matrix();
     let Some(frame) = frame else {
         if let Some(f) = friction {
             contact.set_friction(f.at(&Vector2::new(s.position.x, s.position.y)));
         }
-        return contact.evaluate(
+        return evaluate::<ENERGY, F>(
+            contact,
             fixture,
             &s.position,
             &rot,
@@ -393,7 +397,8 @@ fn contact_load<F: Fixture>(
     if let Some(f) = friction {
         contact.set_friction(f.at(&Vector2::new(at.position.x, at.position.y)));
     }
-    let load = contact.evaluate(
+    let (load, energy) = evaluate::<ENERGY, F>(
+        contact,
         fixture,
         &at.position,
         &at.rotation,
@@ -401,11 +406,30 @@ fn contact_load<F: Fixture>(
         &at.angular_velocity,
         h,
     );
-    ContactLoad {
+    let load = ContactLoad {
         wrench: frame.wrench_to_world(&at, &load.wrench),
         solver_wrench: frame.wrench_to_world(&at, &load.solver_wrench),
         step_matrix: frame.matrix_to_world(&at, &load.step_matrix),
         stiffness_velocity: frame.wrench_to_world(&at, &load.stiffness_velocity),
         ..load
+    };
+    (load, energy)
+}
+
+/// [`ContactModel::evaluate`], or with the energy where `ENERGY` (else 0).
+#[inline(always)]
+fn evaluate<const ENERGY: bool, F: Fixture>(
+    contact: &mut ContactModel,
+    fixture: &F,
+    p: &Vector3<f64>,
+    rot: &Rotation3<f64>,
+    v: &Vector3<f64>,
+    w: &Vector3<f64>,
+    h: f64,
+) -> (ContactLoad, f64) {
+    if ENERGY {
+        contact.evaluate_with_energy(fixture, p, rot, v, w, h)
+    } else {
+        (contact.evaluate(fixture, p, rot, v, w, h), 0.0)
     }
 }
