@@ -54,7 +54,7 @@ pub(super) fn encode(gamma: &Gamma, lin: f64, noise: f64) -> u8 {
     // elsewhere (about one value in 500) and outside the table the exact expression decides.
     if let Some(p) = gamma.approx(lin) {
         let cheap = p * 255.0 + noise;
-        let r = cheap.round();
+        let r = near_integer(cheap);
         if (cheap - r).abs() < 0.499 {
             return r.clamp(0.0, 255.0) as u8;
         }
@@ -62,6 +62,18 @@ pub(super) fn encode(gamma: &Gamma, lin: f64, noise: f64) -> u8 {
     (lin.powf(1.0 / 2.2) * 255.0 + noise)
         .round()
         .clamp(0.0, 255.0) as u8
+}
+
+/// An integer near `x`: ⌊x + 0.5⌋ for |x| < 2^62 (so within 0.5 of x, up to the rounding of the
+/// sum), some integer beyond. Any integer within 0.499 of x is x's nearest, so [`encode`] needs no
+/// more; it spares the libm call `f64::round` is on x86-64's baseline (no SSE4.1), about 4 % of a
+/// frame's instructions.
+#[inline]
+fn near_integer(x: f64) -> f64 {
+    let t = x + 0.5;
+    // The cast truncates towards zero (saturating, NaN to 0); one less below zero makes a floor.
+    let i = (t as i64) as f64;
+    if i > t { i - 1.0 } else { i }
 }
 
 #[cfg(test)]
@@ -74,6 +86,28 @@ mod tests {
         (lin.powf(1.0 / 2.2) * 255.0 + noise)
             .round()
             .clamp(0.0, 255.0) as u8
+    }
+
+    #[test]
+    fn near_integer_is_an_integer_within_half_of_its_argument() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for i in 0..1_000_000u32 {
+            let x = match i % 3 {
+                0 => rng.random_range(-300.0..300.0),
+                1 => f64::from(rng.random_range(-300..300i32)) + 0.5 * f64::from(i % 2),
+                _ => rng.random_range(-1e15..1e15),
+            };
+            let r = near_integer(x);
+            assert_eq!(r, r.trunc(), "{x}");
+            assert!((x - r).abs() <= 0.5, "{x} {r}");
+            if (x - x.round()).abs() < 0.499 {
+                assert_eq!(r, x.round(), "{x}");
+            }
+        }
+        for x in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e300, -1e300] {
+            let r = near_integer(x);
+            assert_eq!(r, r.trunc(), "{x}");
+        }
     }
 
     #[test]

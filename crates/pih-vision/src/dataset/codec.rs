@@ -75,6 +75,14 @@ pub fn encode_color_png(img: &RgbImage) -> Result<Vec<u8>, VisionError> {
     Ok(out)
 }
 
+/// `mm.round() as u16` for `mm` in (0, 65535.5), without the libm call `f64::round` is on
+/// x86-64's baseline: the integer part is exact there, and so is the fraction left over.
+#[inline]
+fn round_millimetres(mm: f64) -> u16 {
+    let whole = mm as u16;
+    whole + u16::from(mm - f64::from(whole) >= 0.5)
+}
+
 /// The 16-bit grey PNG bytes of a depth image (m; 0 = missing), in units of 1 mm, rounded;
 /// depths beyond 65.535 m are stored as missing.
 pub fn encode_depth_png(depth_m: &[f32], width: u32, height: u32) -> Result<Vec<u8>, VisionError> {
@@ -87,8 +95,8 @@ pub fn encode_depth_png(depth_m: &[f32], width: u32, height: u32) -> Result<Vec<
     let mut data = Vec::with_capacity(depth_m.len() * 2);
     for &d in depth_m {
         let mm = f64::from(d) / DEPTH_UNIT_M;
-        let v = if d.is_finite() && d > 0.0 && mm.round() <= 65535.0 {
-            mm.round() as u16
+        let v = if d.is_finite() && d > 0.0 && mm < 65535.5 {
+            round_millimetres(mm)
         } else {
             0
         };
@@ -292,4 +300,32 @@ pub fn read_frame(
         },
         cam,
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    use super::round_millimetres;
+
+    #[test]
+    fn millimetres_round_as_f64_round_does() {
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let halves = (0..65535u32).map(|k| f64::from(k) + 0.5);
+        let edges = halves.flat_map(|x| [x, x.next_down(), x.next_up()]);
+        let random = (0..1_000_000).map(|_| rng.random_range(0.0..65535.5));
+        let small = [
+            f64::MIN_POSITIVE,
+            1e-300,
+            0.49999999999999994,
+            0.5,
+            65535.49999999999,
+        ];
+        for mm in edges.chain(random).chain(small) {
+            if mm > 0.0 && mm < 65535.5 {
+                assert_eq!(round_millimetres(mm), mm.round() as u16, "{mm}");
+            }
+        }
+    }
 }
