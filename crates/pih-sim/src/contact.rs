@@ -297,9 +297,10 @@ impl ContactModel {
         self.integrate::<true, F>(fixture, p, rot, v, w, h)
     }
 
-    /// The evaluation, with the elastic energy where `ENERGY` (else 0).
+    /// [`Self::evaluate`], with the elastic energy where `ENERGY` (else 0), for callers that
+    /// choose at compile time.
     #[inline(always)]
-    fn integrate<const ENERGY: bool, F: Fixture + ?Sized>(
+    pub(crate) fn integrate<const ENERGY: bool, F: Fixture + ?Sized>(
         &mut self,
         fixture: &F,
         p: &Vector3<f64>,

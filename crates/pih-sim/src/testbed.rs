@@ -1,7 +1,7 @@
 //! The plant: body, stiffness controller, fixture, contact, sensor and the link's delays, stepped
 //! one control period at a time, with a real cell's errors ([`crate::realism`]) where drawn.
 
-use nalgebra::{Matrix3, Matrix6, Matrix6x3, Rotation3, UnitQuaternion, Vector2, Vector3, Vector6};
+use nalgebra::{Matrix3, Matrix6, Matrix6x3, UnitQuaternion, Vector2, Vector3, Vector6};
 use pih_core::Valid;
 
 use crate::body::{BodyState, RigidBody};
@@ -381,8 +381,7 @@ fn contact_load<const ENERGY: bool, F: Fixture>(
         if let Some(f) = friction {
             contact.set_friction(f.at(&Vector2::new(s.position.x, s.position.y)));
         }
-        return evaluate::<ENERGY, F>(
-            contact,
+        return contact.integrate::<ENERGY, F>(
             fixture,
             &s.position,
             &rot,
@@ -397,8 +396,7 @@ fn contact_load<const ENERGY: bool, F: Fixture>(
     if let Some(f) = friction {
         contact.set_friction(f.at(&Vector2::new(at.position.x, at.position.y)));
     }
-    let (load, energy) = evaluate::<ENERGY, F>(
-        contact,
+    let (load, energy) = contact.integrate::<ENERGY, F>(
         fixture,
         &at.position,
         &at.rotation,
@@ -414,22 +412,4 @@ fn contact_load<const ENERGY: bool, F: Fixture>(
         ..load
     };
     (load, energy)
-}
-
-/// [`ContactModel::evaluate`], or with the energy where `ENERGY` (else 0).
-#[inline(always)]
-fn evaluate<const ENERGY: bool, F: Fixture>(
-    contact: &mut ContactModel,
-    fixture: &F,
-    p: &Vector3<f64>,
-    rot: &Rotation3<f64>,
-    v: &Vector3<f64>,
-    w: &Vector3<f64>,
-    h: f64,
-) -> (ContactLoad, f64) {
-    if ENERGY {
-        contact.evaluate_with_energy(fixture, p, rot, v, w, h)
-    } else {
-        (contact.evaluate(fixture, p, rot, v, w, h), 0.0)
-    }
 }
