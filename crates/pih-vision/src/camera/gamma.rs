@@ -66,12 +66,12 @@ pub(super) fn encode(gamma: &Gamma, lin: f64, noise: f64) -> u8 {
 
 /// An integer near `x`: ⌊x + 0.5⌋ for |x| < 2^62 (so within 0.5 of x, up to the rounding of the
 /// sum), some integer beyond. Any integer within 0.499 of x is x's nearest, so [`encode`] needs no
-/// more; it spares the libm call `f64::round` is on x86-64's baseline (no SSE4.1), about 4 % of a
-/// frame's instructions.
+/// more, and is spared the libm call that `f64::round` is on x86-64's baseline (no SSE4.1).
 #[inline]
 fn near_integer(x: f64) -> f64 {
     let t = x + 0.5;
-    // The cast truncates towards zero (saturating, NaN to 0); one less below zero makes a floor.
+    // The cast truncates towards zero (saturating, NaN to 0); where that went up (t < 0, not
+    // whole), one less is the floor.
     let i = (t as i64) as f64;
     if i > t { i - 1.0 } else { i }
 }
