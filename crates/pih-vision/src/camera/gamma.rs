@@ -64,16 +64,18 @@ pub(super) fn encode(gamma: &Gamma, lin: f64, noise: f64) -> u8 {
         .clamp(0.0, 255.0) as u8
 }
 
-/// An integer near `x`: ⌊x + 0.5⌋ for |x| < 2^62 (so within 0.5 of x, up to the rounding of the
-/// sum), some integer beyond. Any integer within 0.499 of x is x's nearest, so [`encode`] needs no
-/// more, and is spared the libm call that `f64::round` is on x86-64's baseline (no SSE4.1).
+/// 1.5 · 2^52. Added to an |x| < 2^51, it leaves in the sum (whose ulp is 1) x rounded to the
+/// nearest integer, ties to even, in the low bits of the mantissa; subtracted again, it leaves
+/// that integer exactly.
+pub(in crate::camera) const ROUNDING: f64 = 6_755_399_441_055_744.0;
+
+/// An integer near `x`: its nearest (ties to even) for |x| < 2^51, x itself where x is a larger
+/// integer, within 2 of x otherwise; NaN for NaN. Any integer within 0.499 of x is x's nearest,
+/// so [`encode`] needs no more, and is spared both the libm call that `f64::round` is on x86-64's
+/// baseline (no SSE4.1) and the range checks of a saturating integer cast.
 #[inline]
 fn near_integer(x: f64) -> f64 {
-    let t = x + 0.5;
-    // The cast truncates towards zero (saturating, NaN to 0); where that went up (t < 0, not
-    // whole), one less is the floor.
-    let i = (t as i64) as f64;
-    if i > t { i - 1.0 } else { i }
+    (x + ROUNDING) - ROUNDING
 }
 
 #[cfg(test)]
@@ -104,10 +106,16 @@ mod tests {
                 assert_eq!(r, x.round(), "{x}");
             }
         }
-        for x in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e300, -1e300] {
-            let r = near_integer(x);
-            assert_eq!(r, r.trunc(), "{x}");
+        for x in [
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            1e300,
+            -1e300,
+            2f64.powi(60) + 2048.0,
+        ] {
+            assert_eq!(near_integer(x), x, "{x}");
         }
+        assert!(near_integer(f64::NAN).is_nan());
     }
 
     #[test]

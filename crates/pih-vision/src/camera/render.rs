@@ -52,13 +52,24 @@ fn shade(
     let (direct, spec) = if cos > 0.0 && !scene.occluded_to_light(p, &hit.n) {
         let v = (eye - p).normalize();
         let h = (l + v).normalize();
-        let s = hit.specular * hit.n.dot(&h).max(0.0).powf(hit.shininess);
+        let s = hit.specular * power(hit.n.dot(&h).max(0.0), hit.shininess);
         (cos * falloff, s * falloff)
     } else {
         (0.0, 0.0)
     };
     let k = light.ambient * hit.sky + (1.0 - light.ambient) * direct;
     [0, 1, 2].map(|c| (hit.albedo[c] * k + spec) * light.color[c])
+}
+
+/// x^e for x in [0, 1]: by squarings where e is a whole number up to 64 (the table's and the
+/// plastics' exponents; libm's `pow` cost 125 instructions a call, most pixels one), else libm's.
+/// The two differ by a few ulps, far below what the f32 radiance keeps.
+fn power(x: f64, e: f64) -> f64 {
+    if e.fract() == 0.0 && (0.0..=64.0).contains(&e) {
+        x.powi(e as i32)
+    } else {
+        x.powf(e)
+    }
 }
 
 /// Radiance along the ray through image point (u, v), and the hit.

@@ -20,6 +20,7 @@ mod fixture;
 mod local;
 mod prepared;
 mod table;
+mod wave;
 
 pub(crate) use prepared::PreparedScene;
 

@@ -3,6 +3,7 @@
 use nalgebra::Vector3;
 
 use super::local::Turn;
+use super::wave::sine;
 use super::{EPS, Hit, Ray, RayCast};
 use crate::camera::scene::Table;
 
@@ -28,7 +29,7 @@ impl Table {
             None => {
                 let [f, _, k, ph] = self.grain;
                 let s = p.x * grain.cos + p.y * grain.sin;
-                let g = 1.0 + k * ((f * s + ph).sin() * 0.7 + (2.7 * f * s + 1.3 * ph).sin() * 0.3);
+                let g = 1.0 + k * (sine(f * s + ph) * 0.7 + sine(2.7 * f * s + 1.3 * ph) * 0.3);
                 self.material.albedo.map(|v| (v * g).clamp(0.0, 1.0))
             }
         };
