@@ -6,23 +6,26 @@
 /// exponent −e, and m^(1/2.2) for the mantissa m in [1, 2] at 4096 steps, interpolated linearly
 /// (whose error is at most h²/8 · max |f''| < 2e-9 with h = 2^-12).
 pub(super) struct Gamma {
-    by_exponent: Vec<f64>,
-    by_mantissa: Vec<f64>,
+    by_exponent: [f64; 61],
+    /// Fixed sizes, so that the indices (an exponent checked to be at most 60, twelve bits of
+    /// mantissa and one more) need no bounds checks.
+    by_mantissa: Box<[f64; MANTISSA_STEPS + 1]>,
 }
 
 /// Leading mantissa bits that index [`Gamma`]'s table (the others interpolate).
 const GAMMA_BITS: u32 = 12;
 
+/// Steps of the mantissa table.
+const MANTISSA_STEPS: usize = 1 << GAMMA_BITS;
+
 impl Gamma {
     /// The tables (a few thousand powers).
     pub(super) fn new() -> Self {
         let a = 1.0 / 2.2;
-        let steps = f64::from(1u32 << GAMMA_BITS);
+        let steps = MANTISSA_STEPS as f64;
         Self {
-            by_exponent: (0..=60).map(|e| 2f64.powf(-f64::from(e) * a)).collect(),
-            by_mantissa: (0..=1u32 << GAMMA_BITS)
-                .map(|i| (1.0 + f64::from(i) / steps).powf(a))
-                .collect(),
+            by_exponent: std::array::from_fn(|e| 2f64.powf(-(e as f64) * a)),
+            by_mantissa: Box::new(std::array::from_fn(|i| (1.0 + i as f64 / steps).powf(a))),
         }
     }
 
@@ -37,10 +40,11 @@ impl Gamma {
         }
         let frac = bits & ((1u64 << 52) - 1);
         let i = (frac >> (52 - GAMMA_BITS)) as usize;
-        let rest =
-            (frac & ((1u64 << (52 - GAMMA_BITS)) - 1)) as f64 / (1u64 << (52 - GAMMA_BITS)) as f64;
+        // Below 2^40, so the signed conversion (one instruction) is exact.
+        let low = (frac & ((1u64 << (52 - GAMMA_BITS)) - 1)) as i64;
+        let rest = low as f64 / (1u64 << (52 - GAMMA_BITS)) as f64;
         let lo = self.by_mantissa[i];
-        let hi = self.by_mantissa[(i + 1).min(1 << GAMMA_BITS)];
+        let hi = self.by_mantissa[i + 1];
         Some(self.by_exponent[e as usize] * (lo + (hi - lo) * rest))
     }
 }
@@ -56,7 +60,8 @@ pub(super) fn encode(gamma: &Gamma, lin: f64, noise: f64) -> u8 {
         let cheap = p * 255.0 + noise;
         let r = near_integer(cheap);
         if (cheap - r).abs() < 0.499 {
-            return r.clamp(0.0, 255.0) as u8;
+            // The cast saturates: the clamp to [0, 255] is its own.
+            return r as u8;
         }
     }
     (lin.powf(1.0 / 2.2) * 255.0 + noise)
