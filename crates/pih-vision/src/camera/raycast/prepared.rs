@@ -112,7 +112,12 @@ impl<'a> PreparedScene<'a> {
             limit: table.unwrap_or(t_max),
             hit: None,
         };
-        let inv = inverse(&ray.d);
+        // A direction that meets no bounding box (the table alone) needs no reciprocals.
+        let inv = if list.is_empty() {
+            Vector3::zeros()
+        } else {
+            inverse(&ray.d)
+        };
         for &i in list {
             if !self.bounds[i as usize].meets(&ray.o, &inv, nearest.limit) {
                 continue;
