@@ -165,32 +165,29 @@ pub fn render<R: Rng + ?Sized>(camera: &Camera, scene: &Scene, rng: &mut R) -> F
             *px = trace_pixel(camera, scene, u as f64, v as f64, &partner, d_ref);
         }
     });
-    // Edge pixels (other surface or contrast beside them) average 3×3 rays instead of one.
+    // Edge pixels (other surface or contrast beside them) average 3×3 rays instead of one, in
+    // place: a subsample casts its own ray and reads no other pixel.
     let edge = edges(&raw, w, h);
-    let smooth: Vec<[f32; 3]> = (0..h)
-        .into_par_iter()
-        .flat_map_iter(|v| {
-            let (raw, edge) = (&raw, &edge);
-            (0..w).map(move |u| {
-                if !edge[v * w + u] {
-                    return raw[v * w + u].rgb;
-                }
-                let mut acc = [0.0f64; 3];
-                for dv in SUBSAMPLES {
-                    for du in SUBSAMPLES {
-                        let (c, _) = radiance(camera, scene, u as f64 + du, v as f64 + dv, d_ref);
-                        for k in 0..3 {
-                            acc[k] += c[k] / 9.0;
-                        }
+    raw.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
+        let marks = &edge[v * w..(v + 1) * w];
+        for (u, (px, _)) in row
+            .iter_mut()
+            .zip(marks)
+            .enumerate()
+            .filter(|(_, (_, e))| **e)
+        {
+            let mut acc = [0.0f64; 3];
+            for dv in SUBSAMPLES {
+                for du in SUBSAMPLES {
+                    let (c, _) = radiance(camera, scene, u as f64 + du, v as f64 + dv, d_ref);
+                    for k in 0..3 {
+                        acc[k] += c[k] / 9.0;
                     }
                 }
-                acc.map(|c| c as f32)
-            })
-        })
-        .collect();
-    for (r, s) in raw.iter_mut().zip(&smooth) {
-        r.rgb = *s;
-    }
+            }
+            px.rgb = acc.map(|c| c as f32);
+        }
+    });
 
     // Auto-exposure: the mean luminance maps to about 0.3 before gamma.
     let mean: f64 = raw
