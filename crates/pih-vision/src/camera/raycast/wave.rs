@@ -3,8 +3,9 @@
 //!
 //! Cody-Waite reduction by π/2 in three parts, then the Taylor series of sine or cosine on
 //! |r| ≤ π/4, carried far enough (to r¹⁷ and r¹⁸) that the truncation (below 1e-19) is far under
-//! the rounding. The result is within a few 1e-17 of the true sine: a grain value differs from
-//! libm's by an ulp at most, which the renderer's f32 radiance and 8-bit encoding absorb.
+//! the rounding. The result is within 2.5e-16 of libm's (an ulp or two): scaled by the grain's
+//! contrast (at most 0.3), the grain it sets differs from libm's by an ulp at most, which the
+//! renderer's f32 radiance and 8-bit encoding absorb.
 
 use std::f64::consts::FRAC_2_PI;
 
