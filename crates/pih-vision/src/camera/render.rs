@@ -65,8 +65,10 @@ fn shade(
 /// plastics' exponents; libm's `pow` cost 125 instructions a call, most pixels one), else libm's.
 /// The two differ by a few ulps, far below what the f32 radiance keeps.
 fn power(x: f64, e: f64) -> f64 {
-    if e.fract() == 0.0 && (0.0..=64.0).contains(&e) {
-        x.powi(e as i32)
+    // Whole by the cast's round trip (`f64::fract` would be a libm call on the baseline).
+    let whole = e as i32;
+    if f64::from(whole) == e && (0..=64).contains(&whole) {
+        x.powi(whole)
     } else {
         x.powf(e)
     }
