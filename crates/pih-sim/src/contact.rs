@@ -104,10 +104,14 @@ const EDGE_ARC_SAMPLES: usize = 6;
 
 /// How far from contact, beyond the step's reach, a sample may be and still be put on the list of
 /// candidates, m. A larger margin gathers the list less often and tests more samples at each
-/// step. At this one a gathering is rare (one step in 37 along the unit test's path; 60 in the
-/// 24,300 steps of `pih bench --steps 2000`, its approach included) and the list holds few
-/// samples beyond those in contact (48, of which 37 touch, while the peg rests on the edge).
-const GATHER_MARGIN: f64 = 3e-4;
+/// step. A gathering costs 2,400 instructions at rest and 8,000 in the episodes (as testing 25
+/// to 80 samples once), and it is rare at this margin: one step in 13 along the unit test's
+/// path, which moves 5 µm a step; 160 of the 24,300 steps of `pih bench --steps 2000`, its
+/// approach included; 687 of the 112,700 cycles of 16 full `lab` episodes. The list holds few
+/// samples beyond those in contact (43, of which 37 touch, while the peg rests on the edge). A
+/// margin of 0.3 mm gathered 2.7 times less often but kept 48 samples on the list at rest: 1.4 %
+/// more instructions in the bench, 1.8 % more in the episodes (callgrind).
+const GATHER_MARGIN: f64 = 1e-4;
 
 /// The samples that may touch the fixture before the peg has moved `margin` from where they were
 /// gathered, and how far it has moved since.
