@@ -12,8 +12,8 @@
 //! noise whose standard deviation grows with the square of the depth.
 
 use nalgebra::Vector3;
-use rand::{Rng, RngExt};
-use rand_distr::{Distribution, StandardNormal};
+use rand::Rng;
+use rand_distr::{Bernoulli, Distribution, StandardNormal};
 use rayon::prelude::*;
 
 use super::gamma::{Gamma, encode};
@@ -208,7 +208,16 @@ pub fn render<R: Rng + ?Sized>(camera: &Camera, scene: &Scene, rng: &mut R) -> F
         }
     }
 
-    // Depth: discontinuities on the clean map, then noise and dropouts in pixel order.
+    // Depth: discontinuities on the clean map, then noise and dropouts in pixel order. The
+    // dropouts' distributions are built once: `random_bool` would build the same one at every
+    // draw (and panic where `CameraParams::validate` would have refused the probability).
+    let dropout = |p: f64| {
+        Bernoulli::new(p)
+            .unwrap_or_else(|_| panic!("a dropout probability of {p} is not in [0, 1]"))
+    };
+    let (drop_at_edge, drop_if_dark) = (dropout(noise.edge_dropout), dropout(noise.dark_dropout));
+    let (drop_anywhere, drop_in_cavity) =
+        (dropout(noise.random_dropout), dropout(noise.cavity_dropout));
     let clean: Vec<f32> = raw.iter().map(|p| p.depth).collect();
     let jump = noise.edge_jump_m as f32;
     let mut depth = clean.clone();
@@ -227,10 +236,10 @@ pub fn render<R: Rng + ?Sized>(camera: &Camera, scene: &Scene, rng: &mut R) -> F
                 0.299 * f64::from(c[0]) + 0.587 * f64::from(c[1]) + 0.114 * f64::from(c[2])
             };
             let n: f64 = StandardNormal.sample(rng);
-            let drop_edge = edge && rng.random_bool(noise.edge_dropout);
-            let drop_dark = gray < 30.0 && rng.random_bool(noise.dark_dropout);
-            let drop_any = rng.random_bool(noise.random_dropout);
-            let drop_cavity = raw[i].cavity && rng.random_bool(noise.cavity_dropout);
+            let drop_edge = edge && drop_at_edge.sample(rng);
+            let drop_dark = gray < 30.0 && drop_if_dark.sample(rng);
+            let drop_any = drop_anywhere.sample(rng);
+            let drop_cavity = raw[i].cavity && drop_in_cavity.sample(rng);
             let zf = f64::from(z);
             if z <= 0.0
                 || drop_edge
