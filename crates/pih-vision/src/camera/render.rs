@@ -35,6 +35,11 @@ struct Raw {
 /// Subsample offsets of an edge pixel (3×3, box filter).
 const SUBSAMPLES: [f64; 3] = [-1.0 / 3.0, 0.0, 1.0 / 3.0];
 
+// A pixel's chain (`trace_pixel` → `radiance` → `shade` → the shadow tests of
+// `PreparedScene::occluded`) is inlined whole into the two pixel loops. Left to itself the
+// compiler keeps `radiance` and the shadow test as calls: 4 % more instructions a frame
+// (callgrind) and about 5 % more time. Inlining only part of the chain counts more than none.
+#[inline(always)]
 fn shade(
     scene: &PreparedScene,
     hit: &Hit,
@@ -75,6 +80,7 @@ fn power(x: f64, e: f64) -> f64 {
 }
 
 /// Radiance along the ray through image point (u, v), and the hit.
+#[inline(always)]
 fn radiance(
     camera: &Camera,
     scene: &PreparedScene,
@@ -93,6 +99,7 @@ fn radiance(
     }
 }
 
+#[inline(always)]
 fn trace_pixel(
     camera: &Camera,
     scene: &PreparedScene,
