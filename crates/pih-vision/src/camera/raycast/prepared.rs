@@ -154,9 +154,9 @@ impl<'a> PreparedScene<'a> {
         self.occluded(p, n, &self.partner)
     }
 
-    // Inlined into the renderer's pixel loop with the functions that call it there
-    // (`camera/render.rs`): alone it saves nothing, together they count 4 % fewer instructions
-    // a frame.
+    // Inlined into the renderer's pixel loops with the functions that call it there
+    // (`camera/render.rs`): alone it saved 1.7 % of a frame's instructions and no time that
+    // could be measured, together they save 4 % of the instructions and 3–8 % of the time.
     #[inline(always)]
     fn occluded(&self, p: &Vector3<f64>, n: &Vector3<f64>, fan: &Fan) -> bool {
         // As `Scene::occluded`: start just off the surface.
