@@ -38,7 +38,7 @@ const SUBSAMPLES: [f64; 3] = [-1.0 / 3.0, 0.0, 1.0 / 3.0];
 // A pixel's chain (`trace_pixel` → `radiance` → `shade` → the shadow tests of
 // `PreparedScene::occluded`) is inlined whole into the two pixel loops. Left to itself the
 // compiler keeps `radiance` and the shadow test as calls: 4 % more instructions a frame
-// (callgrind) and about 5 % more time. Inlining only part of the chain counts more than none.
+// (callgrind) and 3–8 % more time. Inlining only part of the chain counts more than none.
 #[inline(always)]
 fn shade(
     scene: &PreparedScene,
