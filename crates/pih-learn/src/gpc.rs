@@ -23,6 +23,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::LearnError;
 use crate::gpr::rename;
 use crate::kernel::{Rbf, RbfBounds, gram_scaled};
+use crate::lbfgs;
 use crate::linalg::{self, Scratch};
 use crate::matrix::Matrix;
 use crate::scaling::{Scaler, Scaling};
@@ -219,26 +220,10 @@ impl ValidGpcParams {
         // the winning θ.
         let modes: std::sync::Mutex<Vec<(Vec<f64>, Vec<f64>)>> = Default::default();
         let (theta, report) = if self.search.optimise {
-            let (t, r) = search::multi_start(&self.search, &initial, &bounds, || {
-                let mut lap = Laplace::new(&p.kernel, &xs, labels, p.newton.clone());
-                let warm = p.warm_start;
-                let modes = &modes;
-                move |theta: &[f64], grad: &mut [f64]| {
-                    if !warm {
-                        lap.f_prev = None;
-                    }
-                    match lap.eval(theta, Some(grad)) {
-                        Some(lml) => {
-                            grad.iter_mut().for_each(|g| *g = -*g);
-                            modes
-                                .lock()
-                                .expect("no panics while held")
-                                .push((theta.to_vec(), lap.f.clone()));
-                            -lml
-                        }
-                        None => f64::NAN,
-                    }
-                }
+            let (t, r) = search::multi_start(&self.search, &initial, &bounds, || Search {
+                lap: Laplace::new(&p.kernel, &xs, labels, p.newton.clone()),
+                warm: p.warm_start,
+                modes: &modes,
             })?;
             (t, Some(r))
         } else {
@@ -279,6 +264,38 @@ impl ValidGpcParams {
             search: report,
         }
         .try_into()
+    }
+}
+
+/// The search's objective: −(approximate log marginal likelihood), NaN where a factorisation
+/// fails; every mode it finds is kept with its θ, for the final fit.
+struct Search<'a, 'm> {
+    lap: Laplace<'a>,
+    /// Whether each mode search starts from the previous one's mode.
+    warm: bool,
+    modes: &'m std::sync::Mutex<Vec<(Vec<f64>, Vec<f64>)>>,
+}
+
+impl lbfgs::Objective for Search<'_, '_> {
+    fn value(&mut self, theta: &[f64]) -> f64 {
+        if !self.warm {
+            self.lap.f_prev = None;
+        }
+        match self.lap.lml(theta) {
+            Some(lml) => {
+                self.modes
+                    .lock()
+                    .expect("no panics while held")
+                    .push((theta.to_vec(), self.lap.f.clone()));
+                -lml
+            }
+            None => f64::NAN,
+        }
+    }
+
+    fn gradient(&mut self, g: &mut [f64]) {
+        self.lap.lml_gradient(g);
+        g.iter_mut().for_each(|v| *v = -*v);
     }
 }
 
@@ -353,6 +370,9 @@ struct Laplace<'a> {
     traces: Vec<f64>,
     products: Vec<f64>,
     scratch: Scratch,
+    /// The kernel and the inputs as it sees them at the last evaluation, for the gradient.
+    kernel: Option<Rbf>,
+    z: Vec<f64>,
 }
 
 impl<'a> Laplace<'a> {
@@ -381,6 +401,8 @@ impl<'a> Laplace<'a> {
             traces: vec![0.0; np],
             products: Vec::new(),
             scratch: Scratch::new(n),
+            kernel: None,
+            z: Vec::new(),
         }
     }
 
@@ -486,20 +508,41 @@ impl<'a> Laplace<'a> {
     /// The approximate log marginal likelihood at θ and, if `grad` is given, its gradient
     /// (R&W algorithm 5.1). `None` if a factorisation failed.
     fn eval(&mut self, theta: &[f64], grad: Option<&mut [f64]>) -> Option<f64> {
+        let lml = self.lml(theta)?;
+        if let Some(grad) = grad {
+            self.lml_gradient(grad);
+        }
+        Some(lml)
+    }
+
+    /// The approximate log marginal likelihood at θ; `None` if a factorisation failed. Keeps
+    /// the mode and what [`Self::lml_gradient`] needs.
+    fn lml(&mut self, theta: &[f64]) -> Option<f64> {
         let n = self.x.n_rows();
         let d = self.x.n_cols();
         let kernel = self.template.with_log_hyper(theta);
-        let z = kernel.scale(self.x);
-        gram_scaled(kernel.signal_variance, &z, d, &mut self.k);
+        self.z = kernel.scale(self.x);
+        gram_scaled(kernel.signal_variance, &self.z, d, &mut self.k);
+        self.kernel = None;
         let psi = self.find_mode()?;
         match &mut self.f_prev {
             Some(f_prev) => f_prev.copy_from_slice(&self.f),
             None => self.f_prev = Some(self.f.clone()),
         }
-        let lml = psi - linalg::half_log_det(&self.l, n);
-        let Some(grad) = grad else {
-            return Some(lml);
-        };
+        self.kernel = Some(kernel);
+        Some(psi - linalg::half_log_det(&self.l, n))
+    }
+
+    /// The gradient of the approximate log marginal likelihood (R&W algorithm 5.1) at the θ of
+    /// the last [`Self::lml`] call, which must have succeeded, into `grad`.
+    fn lml_gradient(&mut self, grad: &mut [f64]) {
+        let kernel = self
+            .kernel
+            .as_ref()
+            .expect("the gradient follows a successful evaluation");
+        let n = self.x.n_rows();
+        let d = self.x.n_cols();
+        let z = &self.z;
         let np = kernel.n_hyper();
         self.r.resize(n * n, 0.0);
         linalg::inverse_lower_from_cholesky(&self.l, n, &mut self.r, &mut self.scratch);
@@ -522,7 +565,7 @@ impl<'a> Laplace<'a> {
         }
         self.products.resize(np * n, 0.0);
         kernel.gradient_pass(
-            &z,
+            z,
             d,
             &self.k,
             &self.r,
@@ -551,7 +594,6 @@ impl<'a> Laplace<'a> {
                 .sum();
             *g = 0.5 * self.traces[p] + implicit;
         }
-        Some(lml)
     }
 }
 

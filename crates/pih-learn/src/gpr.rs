@@ -17,6 +17,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{LearnError, check_finite_vec, check_len};
 use crate::kernel::{Interval, Rbf, RbfBounds, gram_scaled};
+use crate::lbfgs;
 use crate::linalg::{self, Scratch};
 use crate::matrix::Matrix;
 use crate::scaling::{Scaler, Scaling};
@@ -128,14 +129,7 @@ impl ValidGprParams {
         bounds.push(p.noise_bounds.ln());
         let (theta, report) = if self.search.optimise {
             let (t, r) = search::multi_start(&self.search, &initial, &bounds, || {
-                let mut obj = Objective::new(&p.kernel, &xs, &yn, p.jitter);
-                move |theta: &[f64], grad: &mut [f64]| match obj.eval(theta, Some(grad)) {
-                    Some(lml) => {
-                        grad.iter_mut().for_each(|g| *g = -*g);
-                        -lml
-                    }
-                    None => f64::NAN,
-                }
+                Negated(Objective::new(&p.kernel, &xs, &yn, p.jitter))
             })?;
             (t, Some(r))
         } else {
@@ -201,6 +195,26 @@ struct Objective<'a> {
     traces: Vec<f64>,
     scratch: Scratch,
     failed_pivot: usize,
+    /// The kernel, the inputs as it sees them and the noise variance of the last evaluation,
+    /// which the gradient needs.
+    kernel: Option<Rbf>,
+    z: Vec<f64>,
+    noise: f64,
+}
+
+/// The search's objective: −log marginal likelihood, NaN where the covariance is not positive
+/// definite.
+struct Negated<'a>(Objective<'a>);
+
+impl lbfgs::Objective for Negated<'_> {
+    fn value(&mut self, theta: &[f64]) -> f64 {
+        self.0.lml(theta).map_or(f64::NAN, |lml| -lml)
+    }
+
+    fn gradient(&mut self, g: &mut [f64]) {
+        self.0.lml_gradient(g);
+        g.iter_mut().for_each(|v| *v = -*v);
+    }
 }
 
 impl<'a> Objective<'a> {
@@ -218,19 +232,33 @@ impl<'a> Objective<'a> {
             traces: vec![0.0; template.n_hyper()],
             scratch: Scratch::new(n),
             failed_pivot: 0,
+            kernel: None,
+            z: Vec::new(),
+            noise: 0.0,
         }
     }
 
     /// log p(y | X, θ) (R&W eq. 2.30), and its gradient (eq. 5.9) into `grad` if given;
     /// `None` if the covariance is not numerically positive definite.
     fn eval(&mut self, theta: &[f64], grad: Option<&mut [f64]>) -> Option<f64> {
+        let lml = self.lml(theta)?;
+        if let Some(grad) = grad {
+            self.lml_gradient(grad);
+        }
+        Some(lml)
+    }
+
+    /// log p(y | X, θ) (R&W eq. 2.30); `None` if the covariance is not numerically positive
+    /// definite. Keeps what [`Self::lml_gradient`] needs.
+    fn lml(&mut self, theta: &[f64]) -> Option<f64> {
         let n = self.x.n_rows();
         let d = self.x.n_cols();
         let np = self.template.n_hyper();
         let kernel = self.template.with_log_hyper(&theta[..np]);
         let noise = theta[np].exp();
-        let z = kernel.scale(self.x);
-        gram_scaled(kernel.signal_variance, &z, d, &mut self.k);
+        self.z = kernel.scale(self.x);
+        gram_scaled(kernel.signal_variance, &self.z, d, &mut self.k);
+        self.kernel = None;
         self.l.copy_from_slice(&self.k);
         for i in 0..n {
             self.l[i * n + i] += noise + self.jitter;
@@ -244,24 +272,44 @@ impl<'a> Objective<'a> {
         let lml = -0.5 * linalg::dot(self.y, &self.alpha)
             - linalg::half_log_det(&self.l, n)
             - 0.5 * n as f64 * (2.0 * std::f64::consts::PI).ln();
-        if let Some(grad) = grad {
-            // ∂/∂θ_p = ½ tr((α αᵀ - K_y⁻¹) ∂K_y/∂θ_p); only the lower triangle of W is formed.
-            self.w.resize(n * n, 0.0);
-            linalg::inverse_lower_from_cholesky(&self.l, n, &mut self.w, &mut self.scratch);
-            for j in 0..n {
-                let aj = self.alpha[j];
-                for i in j..n {
-                    self.w[j * n + i] = self.alpha[i] * aj - self.w[j * n + i];
-                }
-            }
-            kernel.gradient_pass(&z, d, &self.k, &self.w, None, &mut self.traces, &mut []);
-            for (g, t) in grad[..np].iter_mut().zip(&self.traces) {
-                *g = 0.5 * t;
-            }
-            // ∂K_y/∂ln σ_n² = σ_n² I.
-            grad[np] = 0.5 * noise * (0..n).map(|i| self.w[i * n + i]).sum::<f64>();
-        }
+        self.kernel = Some(kernel);
+        self.noise = noise;
         Some(lml)
+    }
+
+    /// The gradient of log p(y | X, θ) (R&W eq. 5.9) at the θ of the last [`Self::lml`] call,
+    /// which must have succeeded, into `grad`.
+    fn lml_gradient(&mut self, grad: &mut [f64]) {
+        let kernel = self
+            .kernel
+            .as_ref()
+            .expect("the gradient follows a successful evaluation");
+        let n = self.x.n_rows();
+        let d = self.x.n_cols();
+        let np = kernel.n_hyper();
+        // ∂/∂θ_p = ½ tr((α αᵀ - K_y⁻¹) ∂K_y/∂θ_p); only the lower triangle of W is formed.
+        self.w.resize(n * n, 0.0);
+        linalg::inverse_lower_from_cholesky(&self.l, n, &mut self.w, &mut self.scratch);
+        for j in 0..n {
+            let aj = self.alpha[j];
+            for i in j..n {
+                self.w[j * n + i] = self.alpha[i] * aj - self.w[j * n + i];
+            }
+        }
+        kernel.gradient_pass(
+            &self.z,
+            d,
+            &self.k,
+            &self.w,
+            None,
+            &mut self.traces,
+            &mut [],
+        );
+        for (g, t) in grad[..np].iter_mut().zip(&self.traces) {
+            *g = 0.5 * t;
+        }
+        // ∂K_y/∂ln σ_n² = σ_n² I.
+        grad[np] = 0.5 * self.noise * (0..n).map(|i| self.w[i * n + i]).sum::<f64>();
     }
 }
 

@@ -156,20 +156,64 @@ pub struct Minimum {
     pub termination: Termination,
 }
 
+/// A function to minimise, asked in two steps: its value at a point, then its gradient there,
+/// which the line search asks only at the points it keeps. A Gaussian process's gradient costs
+/// more than its value (the inverse of the covariance against its Cholesky factor), and one
+/// trial point in five or so is rejected.
+pub trait Objective {
+    /// The objective at `x`; not finite where it is undefined (e.g. a failed factorisation).
+    fn value(&mut self, x: &[f64]) -> f64;
+    /// The gradient at the point of the last [`Objective::value`] call, into `g`.
+    fn gradient(&mut self, g: &mut [f64]);
+}
+
+impl<T: Objective + ?Sized> Objective for &mut T {
+    fn value(&mut self, x: &[f64]) -> f64 {
+        (**self).value(x)
+    }
+
+    fn gradient(&mut self, g: &mut [f64]) {
+        (**self).gradient(g);
+    }
+}
+
+/// An [`Objective`] given as one function `f(x, g)` that returns the value at x and writes the
+/// gradient into g, for functions whose gradient comes with the value at little cost.
+#[derive(Debug, Clone)]
+pub struct Eager<F> {
+    f: F,
+    g: Vec<f64>,
+}
+
+impl<F: FnMut(&[f64], &mut [f64]) -> f64> Eager<F> {
+    /// Wraps `f`.
+    pub fn new(f: F) -> Self {
+        Eager { f, g: Vec::new() }
+    }
+}
+
+impl<F: FnMut(&[f64], &mut [f64]) -> f64> Objective for Eager<F> {
+    fn value(&mut self, x: &[f64]) -> f64 {
+        self.g.resize(x.len(), 0.0);
+        (self.f)(x, &mut self.g)
+    }
+
+    fn gradient(&mut self, g: &mut [f64]) {
+        g.copy_from_slice(&self.g);
+    }
+}
+
 /// Minimises `f` from `x0` within `bounds` (one `(low, high)` per variable; infinite allowed).
 ///
-/// `f(x, g)` returns the objective at x and writes its gradient into g. A non-finite value
-/// marks a point where the objective is undefined (e.g. a failed factorisation): the line search
-/// steps back from it. Fails only when the objective is not finite at the (clamped) start.
-pub fn minimize<F>(
+/// A non-finite value or gradient marks a point where the objective is undefined: the line
+/// search steps back from it. The gradient is asked only where the value passes the line
+/// search's test. Fails only when the objective is not finite at the (clamped) start.
+pub fn minimize<O: Objective>(
     params: &ValidLbfgsParams,
-    mut f: F,
+    mut f: O,
     x0: &[f64],
     bounds: &[(f64, f64)],
-) -> Result<Minimum, LearnError>
-where
-    F: FnMut(&[f64], &mut [f64]) -> f64,
-{
+) -> Result<Minimum, LearnError> {
     let p = &params.0;
     let n = x0.len();
     assert_eq!(bounds.len(), n, "one bound per variable");
@@ -181,7 +225,10 @@ where
     let mut x = x0.to_vec();
     clamp(&mut x);
     let mut g = vec![0.0; n];
-    let mut fx = f(&x, &mut g);
+    let mut fx = f.value(&x);
+    if fx.is_finite() {
+        f.gradient(&mut g);
+    }
     let mut evals = 1;
     if !fx.is_finite() || g.iter().any(|v| !v.is_finite()) {
         return Err(LearnError::OptimisationFailed {
@@ -261,14 +308,18 @@ where
                 x_new[i] = x[i] + t * d[i];
             }
             clamp(&mut x_new);
-            let f_new = f(&x_new, &mut g_new);
+            let f_new = f.value(&x_new);
             evals += 1;
             // Decrease predicted along the projected step, not the raw one.
             let pred: f64 = (0..n).map(|i| g[i] * (x_new[i] - x[i])).sum();
-            let finite = f_new.is_finite() && g_new.iter().all(|v| v.is_finite());
+            let mut finite = f_new.is_finite();
             if finite && f_new <= fx + p.armijo * pred.min(0.0) {
-                accepted = Some(f_new);
-                break;
+                f.gradient(&mut g_new);
+                if g_new.iter().all(|v| v.is_finite()) {
+                    accepted = Some(f_new);
+                    break;
+                }
+                finite = false;
             }
             if evals >= p.max_evals {
                 break;
@@ -310,11 +361,14 @@ where
                 if x_try == x_new {
                     break; // every moving variable is on a bound
                 }
-                let f_try = f(&x_try, &mut g_try);
+                let f_try = f.value(&x_try);
                 evals += 1;
                 let pred: f64 = (0..n).map(|i| g[i] * (x_try[i] - x[i])).sum();
-                let finite = f_try.is_finite() && g_try.iter().all(|v| v.is_finite());
-                if !(finite && f_try < f_new && f_try <= fx + p.armijo * pred.min(0.0)) {
+                if !(f_try.is_finite() && f_try < f_new && f_try <= fx + p.armijo * pred.min(0.0)) {
+                    break;
+                }
+                f.gradient(&mut g_try);
+                if !g_try.iter().all(|v| v.is_finite()) {
                     break;
                 }
                 std::mem::swap(&mut x_new, &mut x_try);
@@ -394,7 +448,13 @@ mod tests {
     #[test]
     fn minimises_rosenbrock() {
         let inf = f64::INFINITY;
-        let m = minimize(&tight(), rosenbrock, &[-1.2, 1.0], &[(-inf, inf); 2]).unwrap();
+        let m = minimize(
+            &tight(),
+            Eager::new(rosenbrock),
+            &[-1.2, 1.0],
+            &[(-inf, inf); 2],
+        )
+        .unwrap();
         assert!(
             (m.x[0] - 1.0).abs() < 1e-6 && (m.x[1] - 1.0).abs() < 1e-6,
             "{m:?}"
@@ -403,6 +463,52 @@ mod tests {
         assert_eq!(m.termination, Termination::Gradient);
         // A well-behaved L-BFGS needs a few dozen iterations here, not hundreds.
         assert!(m.iterations < 100, "{} iterations", m.iterations);
+    }
+
+    /// Rosenbrock's function, counting what it is asked.
+    #[derive(Default)]
+    struct Counting {
+        values: usize,
+        gradients: usize,
+        at: Vec<f64>,
+    }
+
+    impl Objective for Counting {
+        fn value(&mut self, x: &[f64]) -> f64 {
+            self.values += 1;
+            self.at = x.to_vec();
+            rosenbrock(x, &mut [0.0; 2])
+        }
+
+        fn gradient(&mut self, g: &mut [f64]) {
+            self.gradients += 1;
+            rosenbrock(&self.at, g);
+        }
+    }
+
+    #[test]
+    fn asks_the_gradient_only_where_it_keeps_the_point() {
+        let inf = f64::INFINITY;
+        let bounds = [(-inf, inf); 2];
+        let eager = minimize(&tight(), Eager::new(rosenbrock), &[-1.2, 1.0], &bounds).unwrap();
+        let mut counting = Counting::default();
+        let lazy = minimize(&tight(), &mut counting, &[-1.2, 1.0], &bounds).unwrap();
+        // The same path, bit for bit: the gradients it skipped were never used.
+        assert_eq!(lazy, eager);
+        assert_eq!(counting.values, lazy.evaluations);
+        // One gradient at the start and one per iteration (more where a step was expanded),
+        // none at the trial points the line search stepped back from.
+        assert!(
+            counting.gradients > lazy.iterations,
+            "{}",
+            counting.gradients
+        );
+        assert!(
+            counting.gradients < counting.values,
+            "{} gradients for {} values",
+            counting.gradients,
+            counting.values
+        );
     }
 
     #[test]
@@ -422,7 +528,7 @@ mod tests {
         let inf = f64::INFINITY;
         let m = minimize(
             &tight(),
-            f,
+            Eager::new(f),
             &[-1.0, 1.2, -0.5, 0.8, 1.5, 0.0],
             &[(-inf, inf); 6],
         )
@@ -440,7 +546,13 @@ mod tests {
             g[1] = 2.0 * (x[1] + 2.0);
             (x[0] - 3.0).powi(2) + (x[1] + 2.0).powi(2)
         };
-        let m = minimize(&tight(), f, &[0.5, 4.0], &[(0.0, 1.0), (-1.0, 5.0)]).unwrap();
+        let m = minimize(
+            &tight(),
+            Eager::new(f),
+            &[0.5, 4.0],
+            &[(0.0, 1.0), (-1.0, 5.0)],
+        )
+        .unwrap();
         assert_eq!(m.x, vec![1.0, -1.0]);
         assert_eq!(m.termination, Termination::Gradient);
     }
@@ -456,14 +568,14 @@ mod tests {
             50.0 * (x[0] - 1.0).powi(2)
         };
         let inf = f64::INFINITY;
-        let m = minimize(&tight(), f, &[-3.0], &[(-inf, inf)]).unwrap();
+        let m = minimize(&tight(), Eager::new(f), &[-3.0], &[(-inf, inf)]).unwrap();
         assert!((m.x[0] - 1.0).abs() < 1e-8, "{m:?}");
     }
 
     #[test]
     fn undefined_start_is_an_error_and_params_are_checked() {
         let f = |_: &[f64], _: &mut [f64]| f64::NAN;
-        assert!(minimize(&tight(), f, &[0.0], &[(-1.0, 1.0)]).is_err());
+        assert!(minimize(&tight(), Eager::new(f), &[0.0], &[(-1.0, 1.0)]).is_err());
         let bad = LbfgsParams {
             memory: 0,
             ..Default::default()

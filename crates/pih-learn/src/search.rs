@@ -102,7 +102,7 @@ impl SearchReport {
 }
 
 /// Runs the search. `make_objective` builds the per-run state; the objective it returns maps
-/// θ to -log marginal likelihood and writes its gradient (non-finite where undefined).
+/// θ to -log marginal likelihood (non-finite where undefined) and gives its gradient there.
 pub(crate) fn multi_start<M, O>(
     params: &ValidSearchParams,
     initial: &[f64],
@@ -111,7 +111,7 @@ pub(crate) fn multi_start<M, O>(
 ) -> Result<(Vec<f64>, SearchReport), LearnError>
 where
     M: Fn() -> O + Sync,
-    O: FnMut(&[f64], &mut [f64]) -> f64,
+    O: lbfgs::Objective,
 {
     if let Some(s) = params
         .starts
@@ -192,12 +192,12 @@ mod tests {
     fn finds_global_minimum_among_restarts_deterministically() {
         // Two wells: a shallow one at -2 (the initial run falls in it), a deep one at 3.
         let make = || {
-            |x: &[f64], g: &mut [f64]| {
+            lbfgs::Eager::new(|x: &[f64], g: &mut [f64]| {
                 let (a, b) = ((x[0] + 2.0).powi(2), (x[0] - 3.0).powi(2));
                 let v = -(-a).exp() - 2.0 * (-b).exp();
                 g[0] = 2.0 * (x[0] + 2.0) * (-a).exp() + 4.0 * (x[0] - 3.0) * (-b).exp();
                 v
-            }
+            })
         };
         let params = SearchParams {
             n_restarts: 8,
