@@ -340,26 +340,59 @@ impl Rbf {
         traces: &mut [f64],
         products: &mut [f64],
     ) {
-        let n = z.len() / d;
-        let np = self.n_hyper();
         let iso = self.length_scales().len() == 1;
+        // As in `gram_scaled`: constant point lengths (and so constant hyper-parameter counts)
+        // for the toolkit's feature sets, the same arithmetic in the same order.
+        match (d, iso) {
+            (4, true) => self.gradient_rows::<4, 2>(z, d, k, w, u, traces, products),
+            (4, false) => self.gradient_rows::<4, 5>(z, d, k, w, u, traces, products),
+            (6, true) => self.gradient_rows::<6, 2>(z, d, k, w, u, traces, products),
+            (6, false) => self.gradient_rows::<6, 7>(z, d, k, w, u, traces, products),
+            _ => self.gradient_rows::<0, 0>(z, d, k, w, u, traces, products),
+        }
+    }
+
+    /// [`Self::gradient_pass`] for points of `D` coordinates and `NP` hyper-parameters (0: of
+    /// `d`, and as many as the kernel has).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn gradient_rows<const D: usize, const NP: usize>(
+        &self,
+        z: &[f64],
+        d: usize,
+        k: &[f64],
+        w: &[f64],
+        u: Option<&[f64]>,
+        traces: &mut [f64],
+        products: &mut [f64],
+    ) {
+        let d = if D > 0 { D } else { d };
+        let n = z.len() / d;
+        let np = if NP > 0 { NP } else { self.n_hyper() };
+        let iso = self.length_scales().len() == 1;
+        let traces = &mut traces[..np];
         traces.fill(0.0);
         if u.is_some() {
             products[..np * n].fill(0.0);
         }
-        // Per-pair derivative factors D_p / K_ij: 1 for p = 0, squared scaled distances after.
-        let mut factor = vec![0.0; np];
+        // Per-pair derivative factors D_p / K_ij: 1 for p = 0, squared scaled distances after;
+        // on the stack where their number is a constant.
+        let (mut on_stack, mut on_heap) = ([0.0; 8], Vec::new());
+        let factor: &mut [f64] = if NP > 0 && NP <= on_stack.len() {
+            &mut on_stack[..NP]
+        } else {
+            on_heap.resize(np, 0.0);
+            &mut on_heap
+        };
         factor[0] = 1.0;
-        for j in 0..n {
-            let zj = &z[j * d..(j + 1) * d];
+        for (j, zj) in z.chunks_exact(d).enumerate() {
             // Diagonal: only ∂K_ii/∂ln σ_f² = σ_f² is non-zero.
             let kjj = k[j * n + j];
             traces[0] += w[j * n + j] * kjj;
             if let Some(u) = u {
                 products[j] += kjj * u[j];
             }
-            for i in j + 1..n {
-                let zi = &z[i * d..(i + 1) * d];
+            for (i, zi) in (j + 1..n).zip(z[(j + 1) * d..].chunks_exact(d)) {
                 let kij = k[j * n + i];
                 if iso {
                     factor[1] = sq_dist(zi, zj);
@@ -371,7 +404,7 @@ impl Rbf {
                 }
                 // Off-diagonal pairs count twice in the symmetric contraction.
                 let wk = 2.0 * w[j * n + i] * kij;
-                for (t, f) in traces.iter_mut().zip(&factor) {
+                for (t, f) in traces.iter_mut().zip(&*factor) {
                     *t += wk * f;
                 }
                 if let Some(u) = u {
@@ -401,13 +434,28 @@ pub(crate) fn sq_dist(a: &[f64], b: &[f64]) -> f64 {
 /// Fills the lower triangle (column-major, order n) of the kernel matrix of the scaled inputs
 /// `z` (row-major, `d` columns); the strict upper triangle is left alone.
 pub(crate) fn gram_scaled(signal_variance: f64, z: &[f64], d: usize, k: &mut [f64]) {
+    // The toolkit's feature sets (4 and 6 wrench components) get loops whose point length is a
+    // constant, so that each distance unrolls: the same arithmetic in the same order.
+    match d {
+        4 => gram_rows::<4>(signal_variance, z, d, k),
+        6 => gram_rows::<6>(signal_variance, z, d, k),
+        _ => gram_rows::<0>(signal_variance, z, d, k),
+    }
+}
+
+/// [`gram_scaled`] for points of `D` coordinates (`D` = 0: of `d`).
+#[inline(always)]
+fn gram_rows<const D: usize>(signal_variance: f64, z: &[f64], d: usize, k: &mut [f64]) {
+    let d = if D > 0 { D } else { d };
     let n = z.len() / d;
-    for j in 0..n {
-        let zj = &z[j * d..(j + 1) * d];
+    for (j, zj) in z.chunks_exact(d).enumerate() {
         let col = &mut k[j * n..(j + 1) * n];
         col[j] = signal_variance;
-        for (i, c) in col.iter_mut().enumerate().skip(j + 1) {
-            *c = signal_variance * (-0.5 * sq_dist(&z[i * d..(i + 1) * d], zj)).exp();
+        for (c, zi) in col[j + 1..]
+            .iter_mut()
+            .zip(z[(j + 1) * d..].chunks_exact(d))
+        {
+            *c = signal_variance * (-0.5 * sq_dist(zi, zj)).exp();
         }
     }
 }
@@ -508,6 +556,60 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn constant_point_lengths_give_the_general_loops_bits() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for d in [4, 6] {
+            let n = 23;
+            let data: Vec<f64> = (0..n * d).map(|_| rng.random_range(-2.0..2.0)).collect();
+            let x = Matrix::new(n, d, data).unwrap();
+            let w: Vec<f64> = (0..n * n).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let u: Vec<f64> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let ard = (0..d).map(|i| 0.5 + 0.3 * i as f64).collect();
+            for k in [Rbf::isotropic(1.7, 0.9), Rbf::per_feature(0.8, ard)] {
+                let z = k.scale(&x);
+                let (mut fast, mut general) = (vec![0.0; n * n], vec![0.0; n * n]);
+                gram_scaled(k.signal_variance, &z, d, &mut fast);
+                gram_rows::<0>(k.signal_variance, &z, d, &mut general);
+                assert_eq!(fast, general, "gram, d = {d}");
+                let np = k.n_hyper();
+                let mut fast = (vec![0.0; np], vec![0.0; np * n]);
+                let mut general = (vec![0.0; np], vec![0.0; np * n]);
+                k.gradient_pass(
+                    &z,
+                    d,
+                    &general_gram(&k, &z, d),
+                    &w,
+                    Some(&u),
+                    &mut fast.0,
+                    &mut fast.1,
+                );
+                k.gradient_rows::<0, 0>(
+                    &z,
+                    d,
+                    &general_gram(&k, &z, d),
+                    &w,
+                    Some(&u),
+                    &mut general.0,
+                    &mut general.1,
+                );
+                assert_eq!(
+                    fast, general,
+                    "gradient pass, d = {d}, {} hyper-parameters",
+                    np
+                );
+            }
+        }
+    }
+
+    fn general_gram(k: &Rbf, z: &[f64], d: usize) -> Vec<f64> {
+        let n = z.len() / d;
+        let mut g = vec![0.0; n * n];
+        gram_rows::<0>(k.signal_variance, z, d, &mut g);
+        g
     }
 
     #[test]
