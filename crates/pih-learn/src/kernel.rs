@@ -576,26 +576,11 @@ mod tests {
                 gram_rows::<0>(k.signal_variance, &z, d, &mut general);
                 assert_eq!(fast, general, "gram, d = {d}");
                 let np = k.n_hyper();
+                let g = general_gram(&k, &z, d);
                 let mut fast = (vec![0.0; np], vec![0.0; np * n]);
                 let mut general = (vec![0.0; np], vec![0.0; np * n]);
-                k.gradient_pass(
-                    &z,
-                    d,
-                    &general_gram(&k, &z, d),
-                    &w,
-                    Some(&u),
-                    &mut fast.0,
-                    &mut fast.1,
-                );
-                k.gradient_rows::<0, 0>(
-                    &z,
-                    d,
-                    &general_gram(&k, &z, d),
-                    &w,
-                    Some(&u),
-                    &mut general.0,
-                    &mut general.1,
-                );
+                k.gradient_pass(&z, d, &g, &w, Some(&u), &mut fast.0, &mut fast.1);
+                k.gradient_rows::<0, 0>(&z, d, &g, &w, Some(&u), &mut general.0, &mut general.1);
                 assert_eq!(
                     fast, general,
                     "gradient pass, d = {d}, {} hyper-parameters",
