@@ -16,6 +16,11 @@
 //! The integrator is implicit, so [`ContactModel::evaluate`] also returns the contact's stiffness
 //! and damping projected for a step of length h. Nothing here allocates after construction.
 //!
+//! Where the processor has AVX2 the integral runs a build of itself that takes the peg's
+//! candidate samples four at a time through their transforms, queries and normal laws
+//! ([`crate::lanes`]); the stick states and sums then take them one at a time, in order, so the
+//! results are the scalar build's bit for bit.
+//!
 //! Most samples are far from contact most of the time, and a control step moves the peg by
 //! micrometres. The model therefore keeps a list of the samples that could touch before the peg
 //! has moved a set distance (a Verlet list, as molecular dynamics keeps its neighbours), and
@@ -23,10 +28,17 @@
 //! holds every sample a full pass would test, in the same order, so the wrench and the stiffness
 //! are those of the full pass bit for bit.
 
+#[cfg(target_arch = "x86_64")]
+use std::ops::Not;
+
 use nalgebra::{Matrix3, Matrix6, Point3, Rotation3, Vector3, Vector6};
 
 use crate::config::ContactConfig;
 use crate::fixture::{EdgeSample, Fixture};
+#[cfg(target_arch = "x86_64")]
+use crate::lanes::{Avx2, F4, LANES, V4};
+#[cfg(target_arch = "x86_64")]
+use crate::peg::SurfaceSample;
 use crate::peg::{PegShape, PegSurface};
 
 /// What the contact contributes to one implicit step, about the body's reference point O (the
@@ -97,6 +109,18 @@ struct EdgeArc {
     centre: Point3<f64>,
     radius: f64,
     samples: std::ops::Range<usize>,
+}
+
+/// The body's pose and motion for one evaluation (W), and the step's reach (m).
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+struct Motion<'a> {
+    p: &'a Vector3<f64>,
+    rm: &'a Matrix3<f64>,
+    v: &'a Vector3<f64>,
+    w: &'a Vector3<f64>,
+    h: f64,
+    reach: f64,
 }
 
 /// Largest number of edge samples in one culling arc.
@@ -193,6 +217,9 @@ pub struct ContactModel {
     extent: f64,
     /// The samples that can touch in the coming steps.
     candidates: Candidates,
+    /// The processor's AVX2, where it has it: the integral then runs its wide build.
+    #[cfg(target_arch = "x86_64")]
+    avx2: Option<Avx2>,
 }
 
 impl ContactModel {
@@ -250,6 +277,8 @@ impl ContactModel {
             clear_radius2,
             extent,
             candidates,
+            #[cfg(target_arch = "x86_64")]
+            avx2: Avx2::detect(),
         }
     }
 
@@ -313,6 +342,42 @@ impl ContactModel {
         w: &Vector3<f64>,
         h: f64,
     ) -> (ContactLoad, f64) {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2.is_some() {
+            // SAFETY: `avx2` is only set where the processor has AVX2 (`Avx2::detect`).
+            return unsafe { self.integrate_avx2::<ENERGY, F>(fixture, p, rot, v, w, h) };
+        }
+        self.integrate_with::<ENERGY, false, F>(fixture, p, rot, v, w, h)
+    }
+
+    /// The integral's wide build: the peg's samples four at a time ([`crate::lanes`]), and all
+    /// of it compiled for AVX2. The same bits as the scalar build.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn integrate_avx2<const ENERGY: bool, F: Fixture + ?Sized>(
+        &mut self,
+        fixture: &F,
+        p: &Vector3<f64>,
+        rot: &Rotation3<f64>,
+        v: &Vector3<f64>,
+        w: &Vector3<f64>,
+        h: f64,
+    ) -> (ContactLoad, f64) {
+        self.integrate_with::<ENERGY, true, F>(fixture, p, rot, v, w, h)
+    }
+
+    /// The integral, with the peg's samples in lanes where `WIDE` (and the processor has AVX2),
+    /// else one at a time.
+    #[inline(always)]
+    fn integrate_with<const ENERGY: bool, const WIDE: bool, F: Fixture + ?Sized>(
+        &mut self,
+        fixture: &F,
+        p: &Vector3<f64>,
+        rot: &Rotation3<f64>,
+        v: &Vector3<f64>,
+        w: &Vector3<f64>,
+        h: f64,
+    ) -> (ContactLoad, f64) {
         self.step += 1;
         let (step, friction) = (self.step, self.params.friction);
         let rm: Matrix3<f64> = *rot.matrix();
@@ -329,7 +394,26 @@ impl ContactModel {
         }
 
         // Peg surface against the fixture's faces.
-        for &index in &self.candidates.surface {
+        #[cfg(target_arch = "x86_64")]
+        let wide = match self.avx2 {
+            Some(avx2) if WIDE => {
+                let motion = Motion {
+                    p,
+                    rm: &rm,
+                    v,
+                    w,
+                    h,
+                    reach,
+                };
+                self.surface_lanes::<ENERGY, F>(avx2, fixture, &motion, &mut sums, h_prev);
+                true
+            }
+            _ => false,
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let wide = false;
+        let one_by_one: &[u32] = if wide { &[] } else { &self.candidates.surface };
+        for &index in one_by_one {
             let index = index as usize;
             let s = &self.surface.samples[index];
             let r = mat_vec(&rm, &s.position.coords);
@@ -446,6 +530,97 @@ impl ContactModel {
             active: sums.active,
         };
         (load, sums.energy)
+    }
+
+    /// The peg-surface loop of [`Self::integrate_with`] four candidates at a time: positions,
+    /// normals, the fixture's queries and the normal laws in lanes, then each sample that touches
+    /// or may in the step into the sums, in the candidates' order, as the scalar loop adds them.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    fn surface_lanes<const ENERGY: bool, F: Fixture + ?Sized>(
+        &mut self,
+        avx2: Avx2,
+        fixture: &F,
+        motion: &Motion<'_>,
+        sums: &mut Sums,
+        h_prev: f64,
+    ) {
+        let Motion {
+            p,
+            rm,
+            v,
+            w,
+            h,
+            reach,
+        } = *motion;
+        let (step, friction) = (self.step, self.params.friction);
+        let (kf, damping) = (self.params.foundation_modulus, self.params.damping);
+        let kt_ratio = self.params.tangential_ratio;
+        let top_reach = avx2.splat(fixture.top() + reach);
+        let zero = avx2.splat(0.0);
+        for chunk in self.candidates.surface.chunks(LANES) {
+            let index: [usize; LANES] =
+                std::array::from_fn(|l| chunk[l.min(chunk.len() - 1)] as usize);
+            let samples = &self.surface.samples;
+            let field = |f: fn(&SurfaceSample) -> f64| avx2.lanes(index.map(|i| f(&samples[i])));
+            let position = V4 {
+                x: field(|s| s.position.x),
+                y: field(|s| s.position.y),
+                z: field(|s| s.position.z),
+            };
+            let r = V4::transformed(rm, &position);
+            let x = V4 {
+                x: r.x + p.x,
+                y: r.y + p.y,
+                z: r.z + p.z,
+            };
+            let below = x.z.ge(top_reach).not();
+            if !below.any() {
+                continue;
+            }
+            let normal = V4 {
+                x: field(|s| s.normal.x),
+                y: field(|s| s.normal.y),
+                z: field(|s| s.normal.z),
+            };
+            let normal = V4::transformed(rm, &normal);
+            let pen = fixture.contact_lanes(&x, &normal, field(|s| s.footprint), reach);
+            let n = pen.normal;
+            // vi = v + w × r and rate = -vi · n, in nalgebra's order of operations.
+            let vi = V4 {
+                x: (w.y * r.z - w.z * r.y) + v.x,
+                y: (w.z * r.x - w.x * r.z) + v.y,
+                z: (w.x * r.y - w.y * r.x) + v.z,
+            };
+            let rate = -(vi.x * n.x + vi.y * n.y + vi.z * n.z);
+            let depth = pen.depth;
+            let opening = depth.le(zero).and((depth + rate * h).le(zero)).not();
+            let touch = below.and(pen.hit).and(opening).bits();
+            if touch == 0 {
+                continue;
+            }
+            let k = field(|s| s.area) * kf * pen.coverage;
+            let pressed = depth.gt(zero);
+            let damped = rate * damping + 1.0;
+            let f = k * depth * damped;
+            let f_n = F4::select(pressed, f, zero).to_array();
+            let f_lin = F4::select(pressed, f, k * depth).to_array();
+            let k_n = F4::select(pressed, k * damped, k).to_array();
+            let k_t = F4::select(pressed, k * kt_ratio, zero).to_array();
+            let energy = F4::select(pressed, k * 0.5 * depth * depth, zero).to_array();
+            let (r, n, vi) = (r.to_lanes(), n.to_lanes(), vi.to_lanes());
+            for l in (0..chunk.len()).filter(|l| touch & (1 << l) != 0) {
+                let law = NormalLaw {
+                    f_n: f_n[l],
+                    f_lin: f_lin[l],
+                    k_n: k_n[l],
+                    k_t: k_t[l],
+                    energy: energy[l],
+                };
+                let stick = &mut self.sticks[index[l]];
+                add::<ENERGY>(sums, stick, step, friction, r[l], n[l], vi[l], law, h_prev);
+            }
+        }
     }
 
     /// Gathers the candidates at the pose (p, R) of O: every sample that is within the margin of
@@ -679,7 +854,8 @@ mod tests {
 
     /// The list of candidates changes how many samples are tested, never the answer: along a
     /// path through every kind of contact, keeping it gives the loads of gathering it afresh at
-    /// every step, bit for bit.
+    /// every step, bit for bit. So does the wide build (four samples at a time, where the
+    /// processor has AVX2) against the scalar one, energy included.
     #[test]
     fn the_candidate_list_gives_the_full_pass_bit_for_bit() {
         for chamfer in [0.0, 0.0004] {
@@ -693,7 +869,13 @@ mod tests {
                 plate.edges(EDGE_SPACING * res),
                 cfg.contact,
             );
-            let (mut kept, mut fresh) = (model.clone(), model);
+            let (mut kept, mut fresh, mut wide) = (model.clone(), model.clone(), model.clone());
+            // The scalar build, whatever the processor: the wide one must give its bits.
+            let mut narrow = model;
+            #[cfg(target_arch = "x86_64")]
+            {
+                narrow.avx2 = None;
+            }
             let h = cfg.timing.dt;
             let (mut gathers, mut steps, mut touching) = (0, 0, 0);
             // A chamfer widens the opening: the peg meets the top face farther out.
@@ -717,6 +899,14 @@ mod tests {
                     let one = kept.evaluate(&plate, &p, &rot, &v, &w, h);
                     let two = fresh.evaluate(&plate, &p, &rot, &v, &w, h);
                     assert_eq!(one, two, "chamfer {chamfer}, step {steps}");
+                    let (three, e3) = narrow.evaluate_with_energy(&plate, &p, &rot, &v, &w, h);
+                    let (four, e4) = wide.evaluate_with_energy(&plate, &p, &rot, &v, &w, h);
+                    assert_eq!(one, three, "scalar build: chamfer {chamfer}, step {steps}");
+                    assert_eq!(
+                        (one, e4.to_bits()),
+                        (four, e3.to_bits()),
+                        "energy, step {steps}"
+                    );
                     gathers += usize::from(kept.candidates.travel == 0.0);
                     touching += usize::from(one.active > 0);
                     steps += 1;

@@ -5,9 +5,14 @@
 //! cannot touch), and, if it penetrates, how deep, along which normal and over what share of the
 //! sample's footprint (see [`Fixture::contact`]).
 
+#[cfg(target_arch = "x86_64")]
+use std::ops::Not;
+
 use nalgebra::{Point3, Vector2, Vector3};
 
 use crate::config::HoleConfig;
+#[cfg(target_arch = "x86_64")]
+use crate::lanes::{B4, F4, LANES, V4};
 
 /// Where one peg-surface sample penetrates the fixture.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -18,6 +23,21 @@ pub struct Penetration {
     pub normal: Vector3<f64>,
     /// Share of the sample's footprint that the fixture's surface supports, in (0, 1].
     pub coverage: f64,
+}
+
+/// [`Penetration`]s of four samples at once ([`Fixture::contact_lanes`]): where `hit`, a lane
+/// holds what [`Fixture::contact`] returns for its sample, bit for bit; elsewhere it means nothing.
+#[cfg(target_arch = "x86_64")]
+#[derive(Debug, Clone, Copy)]
+pub struct Penetrations {
+    /// Whether the lane's sample has a penetration (the scalar query's `Some`).
+    pub hit: B4,
+    /// Penetration depths along `normal`, m.
+    pub depth: F4,
+    /// Outward unit normals of the fixture's surface at the contacts, W.
+    pub normal: V4,
+    /// Shares of the samples' footprints that the fixture supports.
+    pub coverage: F4,
 }
 
 /// A point on the spine of one of the fixture's rounded convex edges (the centre line of the
@@ -65,6 +85,32 @@ pub trait Fixture: Send + Sync {
         footprint: f64,
         reach: f64,
     ) -> Option<Penetration>;
+    /// [`Fixture::contact`] of four samples at once (lane l: the sample at `p`'s lane l, with
+    /// its normal and footprint), each lane the scalar query's answer bit for bit. The contact
+    /// integral's AVX2 build asks this one; a fixture that overrides it answers all four with
+    /// one chain of instructions. The default asks [`Fixture::contact`] lane by lane.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    fn contact_lanes(&self, p: &V4, sample_normal: &V4, footprint: F4, reach: f64) -> Penetrations {
+        let avx2 = footprint.avx2();
+        let (points, normals) = (p.to_lanes(), sample_normal.to_lanes());
+        let footprint = footprint.to_array();
+        let (mut hit, mut depth, mut coverage) = (0, [0.0; LANES], [0.0; LANES]);
+        let mut normal = [Vector3::zeros(); LANES];
+        for l in 0..LANES {
+            let at = Point3::from(points[l]);
+            if let Some(pen) = self.contact(&at, &normals[l], footprint[l], reach) {
+                hit |= 1 << l;
+                (depth[l], normal[l], coverage[l]) = (pen.depth, pen.normal, pen.coverage);
+            }
+        }
+        Penetrations {
+            hit: avx2.mask(hit),
+            depth: avx2.lanes(depth),
+            normal: V4::from_lanes(avx2, &normal),
+            coverage: avx2.lanes(coverage),
+        }
+    }
     /// Samples along the fixture's rounded convex edges, about `spacing` apart (m).
     fn edges(&self, spacing: f64) -> Vec<EdgeSample>;
 }
@@ -210,6 +256,58 @@ impl HolePlate {
         let (d, g, corner) = self.eroded_distance(q);
         (d - self.edge_radius, g, corner)
     }
+
+    /// [`Self::profile_distance`] of four profile points (ρ, z) at once: every lane walks every
+    /// segment and keeps what the scalar search keeps, in the same operations. Returns the
+    /// distances, the gradients' (ρ, z) components and whether the closest point is a fillet.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    fn profile_distance_lanes(&self, qx: F4, qy: F4) -> (F4, F4, F4, B4) {
+        let avx2 = qx.avx2();
+        let (zero, never) = (avx2.splat(0.0), avx2.truth(false));
+        let mut best = avx2.splat(f64::INFINITY);
+        let (mut cx, mut cy) = (zero, zero);
+        let (mut nx, mut ny) = (zero, avx2.splat(1.0));
+        let (mut corner, mut convex) = (never, never);
+        for (i, seg) in self.segments[..self.eroded_len - 1].iter().enumerate() {
+            let t = (qx - seg.start.x) * seg.dir.x + (qy - seg.start.y) * seg.dir.y;
+            let at_start = t.le(zero);
+            let at_end = at_start.not().and(t.ge(avx2.splat(seg.len)));
+            let end = seg.start + seg.dir * seg.len;
+            let px = F4::select(
+                at_start,
+                avx2.splat(seg.start.x),
+                F4::select(at_end, avx2.splat(end.x), seg.start.x + seg.dir.x * t),
+            );
+            let py = F4::select(
+                at_start,
+                avx2.splat(seg.start.y),
+                F4::select(at_end, avx2.splat(end.y), seg.start.y + seg.dir.y * t),
+            );
+            let (ex, ey) = (qx - px, qy - py);
+            let d2 = ex * ex + ey * ey;
+            let nearer = d2.lt(best);
+            best = F4::select(nearer, d2, best);
+            cx = F4::select(nearer, px, cx);
+            cy = F4::select(nearer, py, cy);
+            nx = F4::select(nearer, avx2.splat(seg.normal.x), nx);
+            ny = F4::select(nearer, avx2.splat(seg.normal.y), ny);
+            let flag = |v: usize| avx2.truth(self.convex[v]);
+            let here = B4::select(at_start, flag(i), flag(i + 1));
+            corner = B4::select(nearer, at_start.or(at_end), corner);
+            convex = B4::select(nearer, here, convex);
+        }
+        let dist = best.sqrt();
+        let (ex, ey) = (qx - cx, qy - cy);
+        let inside = B4::select(corner, convex.not(), (ex * nx + ey * ny).lt(zero));
+        let fillet = corner.and(convex);
+        let away = dist.gt(avx2.splat(1e-15));
+        let (gx, gy) = (ex / dist, ey / dist);
+        let gx = F4::select(away, F4::select(inside, -gx, gx), nx);
+        let gy = F4::select(away, F4::select(inside, -gy, gy), ny);
+        let d = F4::select(inside, -dist, dist);
+        (d - self.edge_radius, gx, gy, fillet)
+    }
 }
 
 impl Fixture for HolePlate {
@@ -303,6 +401,55 @@ impl Fixture for HolePlate {
         })
     }
 
+    // The scalar query's paths, every lane taking all of them and keeping the one the scalar
+    // query would return: the same operations on the same values, so the same bits.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    fn contact_lanes(&self, p: &V4, sample_normal: &V4, footprint: F4, reach: f64) -> Penetrations {
+        let avx2 = footprint.avx2();
+        let (zero, reach4) = (avx2.splat(0.0), avx2.splat(reach));
+        let live = p.z.ge(reach4).not();
+        let (dx, dy) = (p.x - self.axis.x, p.y - self.axis.y);
+        let rho2 = dx * dx + dy * dy;
+        let within = |r: F4| r.gt(zero).and(rho2.lt(r * r * (1.0 - 1e-9)));
+        let rho = rho2.sqrt();
+
+        let facing = (-sample_normal.z)
+            .gt(avx2.splat(FACE_TO_FACE_COS))
+            .and(p.z.lt(reach4))
+            .and(p.z.gt(-avx2.splat(self.edge_radius).max(footprint)))
+            .and(within(self.top_radius + self.edge_radius - footprint).not());
+        let coverage =
+            (0.5 + (rho - self.top_radius - self.edge_radius) / (2.0 * footprint)).clamp(0.0, 1.0);
+        let face = facing.and(coverage.gt(zero));
+
+        let bottom = avx2.splat(self.bottom);
+        let opening = p.z.gt(bottom).and(if self.radius > 0.0 {
+            rho2.lt(avx2.splat(self.radius * self.radius * (1.0 - 1e-9)))
+        } else {
+            avx2.truth(false)
+        });
+        let bore = rho.lt(avx2.splat(self.radius)).and(p.z.gt(bottom));
+        let (d, gx, gy, fillet) = self.profile_distance_lanes(rho, p.z);
+        let profile = opening
+            .not()
+            .and(bore.not())
+            .and(d.ge(reach4).or(fillet).not());
+        let off_axis = rho.gt(avx2.splat(1e-12));
+        let ux = F4::select(off_axis, dx / rho, avx2.splat(1.0));
+        let uy = F4::select(off_axis, dy / rho, zero);
+        Penetrations {
+            hit: live.and(face.or(profile)),
+            depth: F4::select(face, -p.z, -d),
+            normal: V4 {
+                x: F4::select(face, zero, gx * ux),
+                y: F4::select(face, zero, gx * uy),
+                z: F4::select(face, avx2.splat(1.0), gy),
+            },
+            coverage: F4::select(face, coverage, avx2.splat(1.0)),
+        }
+    }
+
     fn edges(&self, spacing: f64) -> Vec<EdgeSample> {
         let pts = &self.eroded[..self.eroded_len];
         let mut out = Vec::new();
@@ -351,6 +498,81 @@ mod tests {
 
     fn at(p: &HolePlate, rho: f64, z: f64) -> Point3<f64> {
         Point3::new(p.axis.x + rho, p.axis.y, z)
+    }
+
+    /// The lanes' query is the scalar one bit for bit, for points over the top face, the
+    /// opening, the fillets, the chamfer, the wall and the bottom, with sample normals facing
+    /// down, sideways and tilted, and every mix of paths within one set of lanes.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_lanes_query_is_the_scalar_query_bit_for_bit() {
+        use rand::{RngExt, SeedableRng};
+        let Some(avx2) = crate::lanes::Avx2::detect() else {
+            eprintln!("no AVX2 here: the wide build is not used, nothing to test");
+            return;
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let (mut hits, mut partly) = (0, 0);
+        for (chamfer, edge) in [(0.0, 0.0001), (0.0004, 0.0001), (0.0005, 0.0), (0.0, 0.0)] {
+            let plate = plate(chamfer, edge);
+            for _ in 0..20_000 {
+                let mut points = [Vector3::zeros(); LANES];
+                let mut normals = [Vector3::zeros(); LANES];
+                let mut footprint = [0.0; LANES];
+                for l in 0..LANES {
+                    let rho = plate.radius + rng.random_range(-0.002..0.003);
+                    let phi: f64 = rng.random_range(0.0..std::f64::consts::TAU);
+                    let z = match rng.random_range(0..3) {
+                        0 => rng.random_range(-0.0006..0.0003),
+                        1 => rng.random_range(-0.021..0.0003),
+                        _ => plate.bottom + rng.random_range(-0.0003..0.0003),
+                    };
+                    points[l] = Vector3::new(
+                        plate.axis.x + rho * phi.cos(),
+                        plate.axis.y + rho * phi.sin(),
+                        z,
+                    );
+                    normals[l] = match rng.random_range(0..3) {
+                        0 => Vector3::new(0.0, 0.0, -1.0),
+                        1 => Vector3::new(phi.cos(), phi.sin(), 0.0),
+                        _ => Vector3::new(
+                            rng.random_range(-0.3..0.3),
+                            rng.random_range(-0.3..0.3),
+                            -1.0,
+                        )
+                        .normalize(),
+                    };
+                    footprint[l] = rng.random_range(0.0002..0.0008);
+                }
+                let reach = rng.random_range(0.0..0.0002);
+                let lanes = plate.contact_lanes(
+                    &V4::from_lanes(avx2, &points),
+                    &V4::from_lanes(avx2, &normals),
+                    avx2.lanes(footprint),
+                    reach,
+                );
+                let (depth, coverage) = (lanes.depth.to_array(), lanes.coverage.to_array());
+                let normal = lanes.normal.to_lanes();
+                for l in 0..LANES {
+                    let at = Point3::from(points[l]);
+                    let scalar = plate.contact(&at, &normals[l], footprint[l], reach);
+                    let hit = lanes.hit.bits() & (1 << l) != 0;
+                    assert_eq!(hit, scalar.is_some(), "lane {l} at {at:?}");
+                    let Some(pen) = scalar else { continue };
+                    hits += 1;
+                    partly += usize::from(pen.coverage < 1.0);
+                    let bits = |x: f64| x.to_bits();
+                    assert_eq!(bits(depth[l]), bits(pen.depth), "{at:?}");
+                    assert_eq!(bits(coverage[l]), bits(pen.coverage), "{at:?}");
+                    assert_eq!(normal[l].map(bits), pen.normal.map(bits), "{at:?}");
+                }
+            }
+        }
+        // Both kinds of contact came up, many times.
+        assert!(
+            hits > 20_000 && partly > 1_000,
+            "{hits} hits, {partly} partly covered"
+        );
     }
 
     #[test]

@@ -17,6 +17,8 @@ pub mod contact;
 pub mod delay;
 pub mod error;
 pub mod fixture;
+#[cfg(target_arch = "x86_64")]
+pub mod lanes;
 pub mod peg;
 pub mod plan;
 pub mod realism;
