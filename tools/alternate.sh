@@ -7,6 +7,7 @@
 # more pairs, so that the machine drifts less within a pair (STEPS=40000 is about a second a run).
 # Usage: [STEPS=N] tools/alternate.sh OLD NEW [PAIRS]
 set -euo pipefail
+if (( $# < 2 )); then echo "usage: [STEPS=N] tools/alternate.sh OLD NEW [PAIRS]" >&2; exit 2; fi
 OLD=$1; NEW=$2; PAIRS=${3:-5}
 steps=()
 if [[ -n "${STEPS:-}" ]]; then steps=(--steps "$STEPS"); fi
