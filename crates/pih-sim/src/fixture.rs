@@ -500,6 +500,35 @@ mod tests {
         Point3::new(p.axis.x + rho, p.axis.y, z)
     }
 
+    /// A fixture that answers only the scalar query: the trait's default answers for four.
+    #[cfg(target_arch = "x86_64")]
+    struct OneByOne<'a>(&'a HolePlate);
+
+    #[cfg(target_arch = "x86_64")]
+    impl Fixture for OneByOne<'_> {
+        fn top(&self) -> f64 {
+            self.0.top()
+        }
+        fn signed_distance(&self, p: &Point3<f64>) -> f64 {
+            self.0.signed_distance(p)
+        }
+        fn margin(&self, footprint: f64) -> f64 {
+            self.0.margin(footprint)
+        }
+        fn contact(
+            &self,
+            p: &Point3<f64>,
+            sample_normal: &Vector3<f64>,
+            footprint: f64,
+            reach: f64,
+        ) -> Option<Penetration> {
+            self.0.contact(p, sample_normal, footprint, reach)
+        }
+        fn edges(&self, spacing: f64) -> Vec<EdgeSample> {
+            self.0.edges(spacing)
+        }
+    }
+
     /// The lanes' query is the scalar one bit for bit, for points over the top face, the
     /// opening, the fillets, the chamfer, the wall and the bottom, with sample normals facing
     /// down, sideways and tilted, and every mix of paths within one set of lanes.
@@ -545,14 +574,18 @@ mod tests {
                     footprint[l] = rng.random_range(0.0002..0.0008);
                 }
                 let reach = rng.random_range(0.0..0.0002);
-                let lanes = plate.contact_lanes(
-                    &V4::from_lanes(avx2, &points),
-                    &V4::from_lanes(avx2, &normals),
-                    avx2.lanes(footprint),
-                    reach,
+                let (p4, n4) = (
+                    V4::from_lanes(avx2, &points),
+                    V4::from_lanes(avx2, &normals),
                 );
+                let lanes = plate.contact_lanes(&p4, &n4, avx2.lanes(footprint), reach);
+                // The trait's default, which asks the scalar query lane by lane, answers alike.
+                let default =
+                    OneByOne(&plate).contact_lanes(&p4, &n4, avx2.lanes(footprint), reach);
+                assert_eq!(default.hit.bits(), lanes.hit.bits());
                 let (depth, coverage) = (lanes.depth.to_array(), lanes.coverage.to_array());
                 let normal = lanes.normal.to_lanes();
+                let by_default = (default.depth.to_array(), default.normal.to_lanes());
                 for l in 0..LANES {
                     let at = Point3::from(points[l]);
                     let scalar = plate.contact(&at, &normals[l], footprint[l], reach);
@@ -565,6 +598,8 @@ mod tests {
                     assert_eq!(bits(depth[l]), bits(pen.depth), "{at:?}");
                     assert_eq!(bits(coverage[l]), bits(pen.coverage), "{at:?}");
                     assert_eq!(normal[l].map(bits), pen.normal.map(bits), "{at:?}");
+                    assert_eq!(bits(by_default.0[l]), bits(pen.depth), "{at:?}");
+                    assert_eq!(by_default.1[l].map(bits), pen.normal.map(bits), "{at:?}");
                 }
             }
         }

@@ -11,11 +11,10 @@
 //! every value here is proof that its instructions can run.
 
 use std::arch::x86_64::{
-    __m256d, _CMP_EQ_OQ, _CMP_GE_OQ, _CMP_GT_OQ, _CMP_LE_OQ, _CMP_LT_OQ, _mm256_add_pd,
-    _mm256_and_pd, _mm256_blendv_pd, _mm256_castsi256_pd, _mm256_cmp_pd, _mm256_div_pd,
-    _mm256_loadu_pd, _mm256_movemask_pd, _mm256_mul_pd, _mm256_or_pd, _mm256_set_epi64x,
-    _mm256_set1_epi64x, _mm256_set1_pd, _mm256_sqrt_pd, _mm256_storeu_pd, _mm256_sub_pd,
-    _mm256_xor_pd,
+    __m256d, _CMP_GE_OQ, _CMP_GT_OQ, _CMP_LE_OQ, _CMP_LT_OQ, _mm256_add_pd, _mm256_and_pd,
+    _mm256_blendv_pd, _mm256_castsi256_pd, _mm256_cmp_pd, _mm256_div_pd, _mm256_loadu_pd,
+    _mm256_movemask_pd, _mm256_mul_pd, _mm256_or_pd, _mm256_set_epi64x, _mm256_set1_epi64x,
+    _mm256_set1_pd, _mm256_sqrt_pd, _mm256_storeu_pd, _mm256_sub_pd, _mm256_xor_pd,
 };
 use std::ops::{Add, Div, Mul, Neg, Not, Sub};
 
@@ -144,12 +143,6 @@ impl F4 {
     #[inline(always)]
     pub fn ge(self, o: F4) -> B4 {
         B4(unsafe { _mm256_cmp_pd::<_CMP_GE_OQ>(self.0, o.0) })
-    }
-
-    /// self == o, lane by lane.
-    #[inline(always)]
-    pub fn eq(self, o: F4) -> B4 {
-        B4(unsafe { _mm256_cmp_pd::<_CMP_EQ_OQ>(self.0, o.0) })
     }
 
     /// `a` where `m`, else `b`, lane by lane.
@@ -299,7 +292,6 @@ mod tests {
         assert_eq!(a.le(b).bits(), test(|p, q| p <= q));
         assert_eq!(a.gt(b).bits(), test(|p, q| p > q));
         assert_eq!(a.ge(b).bits(), test(|p, q| p >= q));
-        assert_eq!(a.eq(b).bits(), test(|p, q| p == q));
         assert!(a.clamp(0.0, 1.0).to_array()[2].is_nan());
         assert_eq!(a.clamp(0.0, 1.0).to_array()[3], 1.0);
         let m = avx2.mask(0b0101);
