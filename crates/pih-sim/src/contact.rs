@@ -458,7 +458,20 @@ impl ContactModel {
         // so they need no speculative treatment.
         let rt = rm.transpose();
         let offset = self.surface.samples.len();
-        for &e in &self.candidates.edges {
+        #[cfg(target_arch = "x86_64")]
+        if let (Some(avx2), true) = (self.avx2, WIDE) {
+            let motion = Motion {
+                p,
+                rm: &rm,
+                v,
+                w,
+                h,
+                reach,
+            };
+            self.edge_lanes::<ENERGY>(avx2, &motion, &mut sums, h_prev);
+        }
+        let one_by_one: &[u32] = if wide { &[] } else { &self.candidates.edges };
+        for &e in one_by_one {
             let e = e as usize;
             let edge = &self.edges[e];
             let x = Point3::from(mat_vec(&rt, &(edge.position.coords - p)));
@@ -618,6 +631,117 @@ impl ContactModel {
                     energy: energy[l],
                 };
                 let stick = &mut self.sticks[index[l]];
+                add::<ENERGY>(sums, stick, step, friction, r[l], n[l], vi[l], law, h_prev);
+            }
+        }
+    }
+
+    /// The fixture-edge loop of [`Self::integrate_with`] four candidates at a time: transforms,
+    /// culling, the peg's signed distance, the fillet's test and the line load in lanes, then each
+    /// edge sample in contact into its stick state and the sums, in the candidates' order.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    fn edge_lanes<const ENERGY: bool>(
+        &mut self,
+        avx2: Avx2,
+        motion: &Motion<'_>,
+        sums: &mut Sums,
+        h_prev: f64,
+    ) {
+        let Motion { p, rm, v, w, .. } = *motion;
+        let rt = rm.transpose();
+        let (step, friction) = (self.step, self.params.friction);
+        let (kf, damping) = (self.params.foundation_modulus, self.params.damping);
+        let kt_ratio = self.params.tangential_ratio;
+        let offset = self.surface.samples.len();
+        let zero = avx2.splat(0.0);
+        for chunk in self.candidates.edges.chunks(LANES) {
+            let index: [usize; LANES] =
+                std::array::from_fn(|l| chunk[l.min(chunk.len() - 1)] as usize);
+            let edges = &self.edges;
+            let field = |f: fn(&EdgeSample) -> f64| avx2.lanes(index.map(|i| f(&edges[i])));
+            let position = V4 {
+                x: field(|e| e.position.x),
+                y: field(|e| e.position.y),
+                z: field(|e| e.position.z),
+            };
+            let offset_o = V4 {
+                x: position.x - p.x,
+                y: position.y - p.y,
+                z: position.z - p.z,
+            };
+            let x = V4::transformed(&rt, &offset_o);
+            let radius = field(|e| e.radius);
+            // Below the tip's plane, or wide of the side: clear of the peg.
+            let clear =
+                x.z.le(-radius)
+                    .or((x.x * x.x + x.y * x.y).ge(avx2.splat(self.clear_radius2)))
+                    .or(self.shape.distance_bound_lanes(&x).ge(radius));
+            let live = (1u32 << chunk.len()) - 1;
+            if clear.bits() & live == live {
+                continue;
+            }
+            let (d, g) = self.shape.signed_distance_lanes(&x);
+            let g = V4::transformed(rm, &g);
+            let n = V4 {
+                x: -g.x,
+                y: -g.y,
+                z: -g.z,
+            };
+            // The fillet meets the peg along -g; that must be one of the fillet's own normals,
+            // not one of the faces it joins (those contacts belong to the surface samples).
+            let na = V4 {
+                x: field(|e| e.normals[0].x),
+                y: field(|e| e.normals[0].y),
+                z: field(|e| e.normals[0].z),
+            };
+            let nb = V4 {
+                x: field(|e| e.normals[1].x),
+                y: field(|e| e.normals[1].y),
+                z: field(|e| e.normals[1].z),
+            };
+            let spine = na.cross(&nb);
+            let between = na
+                .cross(&n)
+                .dot(&spine)
+                .lt(zero)
+                .not()
+                .and(n.cross(&nb).dot(&spine).lt(zero).not());
+            let touch = clear.not().and(d.ge(radius).not()).and(between).bits() & live;
+            if touch == 0 {
+                continue;
+            }
+            let depth = radius - d;
+            let r = V4 {
+                x: (position.x + n.x * d) - p.x,
+                y: (position.y + n.y * d) - p.y,
+                z: (position.z + n.z * d) - p.z,
+            };
+            let vi = V4 {
+                x: (w.y * r.z - w.z * r.y) + v.x,
+                y: (w.z * r.x - w.x * r.z) + v.y,
+                z: (w.x * r.y - w.y * r.x) + v.z,
+            };
+            let rate = -(vi.x * n.x + vi.y * n.y + vi.z * n.z);
+            let width = (radius * 2.0 * depth).sqrt();
+            let length = field(|e| e.length);
+            let q = avx2.splat(4.0 / 3.0 * kf) * depth * width * length;
+            let k_n = avx2.splat(2.0 * kf) * width * length;
+            let damped = rate * damping + 1.0;
+            let f = (q * damped).to_array();
+            let k_n_damped = (k_n * damped).to_array();
+            let k_t = (k_n * kt_ratio).to_array();
+            let energy = (q * 0.4 * depth).to_array();
+            let (r, n, vi) = (r.to_lanes(), n.to_lanes(), vi.to_lanes());
+            for l in (0..LANES).filter(|l| touch & (1 << l) != 0) {
+                let law = NormalLaw {
+                    f_n: f[l],
+                    f_lin: f[l],
+                    k_n: k_n_damped[l],
+                    k_t: k_t[l],
+                    energy: energy[l],
+                };
+                let stick = &mut self.sticks[offset + index[l]];
                 add::<ENERGY>(sums, stick, step, friction, r[l], n[l], vi[l], law, h_prev);
             }
         }
@@ -877,7 +1001,7 @@ mod tests {
                 narrow.avx2 = None;
             }
             let h = cfg.timing.dt;
-            let (mut gathers, mut steps, mut touching) = (0, 0, 0);
+            let (mut gathers, mut steps, mut touching, mut edged) = (0, 0, 0, 0);
             // A chamfer widens the opening: the peg meets the top face farther out.
             let path = PATH.map(|[x, y, z, rx, ry]| {
                 let x = if z > -1e-4 { x + chamfer } else { x };
@@ -909,6 +1033,8 @@ mod tests {
                     );
                     gathers += usize::from(kept.candidates.travel == 0.0);
                     touching += usize::from(one.active > 0);
+                    let edges = &wide.sticks[wide.surface.samples.len()..];
+                    edged += usize::from(edges.iter().any(|s| s.last_contact == wide.step));
                     steps += 1;
                 }
             }
@@ -916,6 +1042,8 @@ mod tests {
                 touching > steps / 3,
                 "{touching} of {steps} steps in contact"
             );
+            // The fixture's edges too, in both builds.
+            assert!(edged > steps / 10, "{edged} of {steps} steps on an edge");
             assert!(
                 gathers * 10 < steps,
                 "the list was gathered {gathers} times in {steps} steps"

@@ -245,6 +245,22 @@ impl V4 {
         }
     }
 
+    /// self × o lane by lane, in nalgebra's order of operations.
+    #[inline(always)]
+    pub fn cross(&self, o: &V4) -> V4 {
+        V4 {
+            x: self.y * o.z - self.z * o.y,
+            y: self.z * o.x - self.x * o.z,
+            z: self.x * o.y - self.y * o.x,
+        }
+    }
+
+    /// self · o lane by lane, in nalgebra's order ((x x' + y y') + z z').
+    #[inline(always)]
+    pub fn dot(&self, o: &V4) -> F4 {
+        self.x * o.x + self.y * o.y + self.z * o.z
+    }
+
     /// Lane l is `a[l]`.
     #[inline(always)]
     pub fn from_lanes(avx2: Avx2, a: &[Vector3<f64>; LANES]) -> V4 {

@@ -10,6 +10,8 @@
 use nalgebra::{Point3, Vector3};
 
 use crate::config::PegConfig;
+#[cfg(target_arch = "x86_64")]
+use crate::lanes::{F4, V4};
 
 /// One area-weighted point of the peg's surface, frame P.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -116,6 +118,69 @@ impl PegShape {
             grad = (-grad.0, -grad.1);
         }
         (best, u * grad.0 + Vector3::z() * grad.1)
+    }
+
+    /// [`Self::distance_bound`] of four points (P) at once, lane by lane the same bits (for
+    /// points that are not NaN).
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    pub fn distance_bound_lanes(&self, p: &V4) -> F4 {
+        let rho = (p.x * p.x + p.y * p.y).sqrt();
+        let chamfer = (rho - p.z - self.face_radius) * std::f64::consts::FRAC_1_SQRT_2;
+        (-p.z)
+            .max(p.z - self.length)
+            .max(rho - self.radius)
+            .max(chamfer)
+    }
+
+    /// [`Self::signed_distance`] of four points (P) at once, lane by lane the same bits: every
+    /// lane walks every segment of the profile, as the scalar loop does.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    pub fn signed_distance_lanes(&self, p: &V4) -> (F4, V4) {
+        let avx2 = p.x.avx2();
+        let (zero, one) = (avx2.splat(0.0), avx2.splat(1.0));
+        let rho = (p.x * p.x + p.y * p.y).sqrt();
+        let off_axis = rho.gt(avx2.splat(1e-12));
+        let (ux, uy) = (
+            F4::select(off_axis, p.x / rho, one),
+            F4::select(off_axis, p.y / rho, zero),
+        );
+        let mut best = avx2.splat(f64::INFINITY);
+        let (mut gx, mut gz) = (zero, -one);
+        for w in self.profile.windows(2) {
+            let ((ax, az), (bx, bz)) = (w[0], w[1]);
+            let (abx, abz) = (bx - ax, bz - az);
+            let t =
+                (((rho - ax) * abx + (p.z - az) * abz) / (abx * abx + abz * abz)).clamp(0.0, 1.0);
+            let (dx, dz) = (rho - ax - t * abx, p.z - az - t * abz);
+            let d2 = dx * dx + dz * dz;
+            let nearer = d2.lt(best);
+            best = F4::select(nearer, d2, best);
+            let apart = d2.gt(avx2.splat(1e-30));
+            gx = F4::select(nearer, F4::select(apart, dx, avx2.splat(abz)), gx);
+            gz = F4::select(nearer, F4::select(apart, dz, avx2.splat(-abx)), gz);
+        }
+        let len = (gx * gx + gz * gz).sqrt();
+        let (gx, gz) = (gx / len, gz / len);
+        let best = best.sqrt();
+        let inside =
+            p.z.gt(zero)
+                .and(p.z.lt(avx2.splat(self.length)))
+                .and(rho.lt(avx2.splat(self.radius)))
+                .and((rho - p.z).lt(avx2.splat(self.face_radius)));
+        let (best, gx, gz) = (
+            F4::select(inside, -best, best),
+            F4::select(inside, -gx, gx),
+            F4::select(inside, -gz, gz),
+        );
+        // u g_ρ + z g_z with u = (ux, uy, 0), component by component as nalgebra sums it.
+        let gradient = V4 {
+            x: ux * gx + zero * gz,
+            y: uy * gx + zero * gz,
+            z: zero * gx + one * gz,
+        };
+        (best, gradient)
     }
 }
 
@@ -308,6 +373,49 @@ mod tests {
             1e-4,
             Vector3::new(s, 0.0, -s),
         );
+    }
+
+    /// The four-at-a-time distances are the scalar ones bit for bit, at points all around the
+    /// profile: on the axis, inside, at the chamfer, beyond the top, and on the profile's
+    /// segments and corners themselves.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn lanes_distances_are_the_scalar_ones() {
+        use rand::{RngExt, SeedableRng};
+        let Some(avx2) = crate::lanes::Avx2::detect() else {
+            return;
+        };
+        let shape = PegShape::new(&PegConfig {
+            radius: 0.005,
+            length: 0.03,
+            chamfer: 0.0008,
+        });
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let corners = [0.0, 0.0042, 0.005, 0.0008, 0.03, -0.0, 1e-13];
+        let coordinate = |rng: &mut rand_chacha::ChaCha8Rng, span: f64| match rng.random_range(0..4)
+        {
+            0 => corners[rng.random_range(0..corners.len())],
+            1 => rng.random_range(-1e-12..1e-12),
+            _ => rng.random_range(-span..span),
+        };
+        for _ in 0..50_000 {
+            let points: [Point3<f64>; 4] = std::array::from_fn(|_| {
+                let x = coordinate(&mut rng, 0.008);
+                let y = coordinate(&mut rng, 0.008);
+                let z = coordinate(&mut rng, 0.035);
+                Point3::new(x, y, z)
+            });
+            let lanes = V4::from_lanes(avx2, &points.map(|p| p.coords));
+            let bound = shape.distance_bound_lanes(&lanes).to_array();
+            let (d, g) = shape.signed_distance_lanes(&lanes);
+            let (d, g) = (d.to_array(), g.to_lanes());
+            for (l, p) in points.iter().enumerate() {
+                let (sd, sg) = shape.signed_distance(p);
+                assert_eq!(bound[l].to_bits(), shape.distance_bound(p).to_bits(), "{p}");
+                assert_eq!(d[l].to_bits(), sd.to_bits(), "{p}");
+                assert_eq!(g[l].map(f64::to_bits), sg.map(f64::to_bits), "{p}");
+            }
+        }
     }
 
     #[test]
