@@ -16,10 +16,10 @@
 //! The integrator is implicit, so [`ContactModel::evaluate`] also returns the contact's stiffness
 //! and damping projected for a step of length h. Nothing here allocates after construction.
 //!
-//! Where the processor has AVX2 the integral runs a build of itself that takes the peg's
-//! candidate samples four at a time through their transforms, queries and normal laws
-//! ([`crate::lanes`]); the stick states and sums then take them one at a time, in order, so the
-//! results are the scalar build's bit for bit.
+//! Where the processor has AVX2 the integral runs a build of itself that takes the candidate
+//! samples, the peg's and the fixture's edges', four at a time through their transforms, queries
+//! and normal laws ([`crate::lanes`]); the stick states and sums then take them one at a time, in
+//! order, so the results are the scalar build's bit for bit.
 //!
 //! Most samples are far from contact most of the time, and a control step moves the peg by
 //! micrometres. The model therefore keeps a list of the samples that could touch before the peg
