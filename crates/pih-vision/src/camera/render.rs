@@ -6,6 +6,10 @@
 //! shadow ray) and an ambient term scaled by the share of the sky a point sees (dark inside
 //! holes); then auto-exposure, gamma 2.2, noise and 8-bit quantisation.
 //!
+//! Where the processor has AVX2, four neighbouring pixels that see only the table, with nothing
+//! between their points and the light or the stereo partner, are cast and shaded together in
+//! AVX registers, lane by lane the operations of one pixel: the same frame, byte for byte.
+//!
 //! Depth: the ray through the pixel's centre. A point that the stereo partner camera (one
 //! baseline to the right) cannot see has no depth (inside holes, beside tall objects), as have,
 //! at random, pixels at depth discontinuities, dark pixels, points deep in a cavity and any pixel; the rest get Gaussian
@@ -18,9 +22,13 @@ use rayon::prelude::*;
 
 use super::gamma::{Gamma, encode};
 use super::optics::Camera;
+#[cfg(target_arch = "x86_64")]
+use super::raycast::unit;
 use super::raycast::{Hit, PreparedScene};
 use super::scene::Scene;
 use crate::image::{Frame, RgbImage};
+#[cfg(target_arch = "x86_64")]
+use pih_sim::lanes::{Avx2, F4, V4};
 
 /// One pixel before noise: linear radiance, depth (0: nothing hit or unseen by the partner),
 /// the surface hit, and whether the point lies deep in a cavity.
@@ -129,6 +137,166 @@ fn trace_pixel(
     }
 }
 
+/// One row `v` of primary rays: four pixels at a time where the processor has AVX2 and the four
+/// see only the table in full light, one at a time elsewhere. Either way the same bits.
+fn trace_row(
+    camera: &Camera,
+    scene: &PreparedScene,
+    v: usize,
+    row: &mut [Raw],
+    partner: &Vector3<f64>,
+    d_ref: f64,
+    wide: bool,
+) {
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = wide;
+    #[cfg(target_arch = "x86_64")]
+    if let Some(avx2) = Avx2::detect().filter(|_| wide) {
+        // SAFETY: `Avx2::detect` found AVX2 on this processor.
+        return unsafe { trace_row_avx2(avx2, camera, scene, v, row, partner, d_ref) };
+    }
+    for (u, px) in row.iter_mut().enumerate() {
+        *px = trace_pixel(camera, scene, u as f64, v as f64, partner, d_ref);
+    }
+}
+
+/// [`trace_row`] compiled for AVX2, with the table's pixels four at a time.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn trace_row_avx2(
+    avx2: Avx2,
+    camera: &Camera,
+    scene: &PreparedScene,
+    v: usize,
+    row: &mut [Raw],
+    partner: &Vector3<f64>,
+    d_ref: f64,
+) {
+    for (c, pixels) in row.chunks_mut(4).enumerate() {
+        let u: [f64; 4] = std::array::from_fn(|l| (4 * c + l) as f64);
+        let four = match pixels.len() {
+            4 => table_pixels(avx2, camera, scene, u, v as f64, partner, d_ref),
+            _ => None,
+        };
+        match four {
+            Some(raw) => pixels.copy_from_slice(&raw),
+            None => {
+                for (px, &u) in pixels.iter_mut().zip(&u) {
+                    *px = trace_pixel(camera, scene, u, v as f64, partner, d_ref);
+                }
+            }
+        }
+    }
+}
+
+/// [`trace_pixel`] of four pixels (u[l], v) that see the table and nothing else, with nothing
+/// between their points and the light or the stereo partner, lane by lane its operations in its
+/// order (the table's normal is +z); `None` for any other four, which take the scalar path.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+fn table_pixels(
+    avx2: Avx2,
+    camera: &Camera,
+    scene: &PreparedScene,
+    u: [f64; 4],
+    v: f64,
+    partner: &Vector3<f64>,
+    d_ref: f64,
+) -> Option<[Raw; 4]> {
+    let s = scene.scene();
+    let shininess = s.table.material.shininess;
+    // `power`'s squarings, else libm's `powf` (the scalar path).
+    let whole = shininess as i32;
+    if f64::from(whole) != shininess || !(0..=64).contains(&whole) {
+        return None;
+    }
+    let hit = scene.table_lanes(avx2, u, v, 100.0)?;
+    let p = &hit.p;
+    if !scene.table_segments_clear(p) {
+        return None;
+    }
+    let (zero, one) = (avx2.splat(0.0), avx2.splat(1.0));
+    // n · a for the table's normal n = (0, 0, 1), as the scalar dot product sums it.
+    let up = |a: &V4| zero * a.x + zero * a.y + one * a.z;
+    let to = |q: [f64; 3]| V4 {
+        x: avx2.splat(q[0]) - p.x,
+        y: avx2.splat(q[1]) - p.y,
+        z: avx2.splat(q[2]) - p.z,
+    };
+
+    let light = &s.light;
+    let lv = to(light.position_m);
+    let dist = (lv.x * lv.x + lv.y * lv.y + lv.z * lv.z).sqrt();
+    let l = V4 {
+        x: lv.x / dist,
+        y: lv.y / dist,
+        z: lv.z / dist,
+    };
+    let cos = up(&l);
+    let near = avx2.splat(d_ref) / dist;
+    let falloff = near * near;
+    let eye = camera.position().coords;
+    let view = unit(&to([eye.x, eye.y, eye.z]));
+    let half = unit(&V4 {
+        x: l.x + view.x,
+        y: l.y + view.y,
+        z: l.z + view.z,
+    });
+    // f64::max(x, 0): 0 for a negative or NaN x.
+    let facing = up(&half);
+    let facing = F4::select(facing.ge(zero), facing, zero);
+    let highlight = powi_lanes(facing, whole) * s.table.material.specular;
+    let lit = cos.gt(zero);
+    let direct = F4::select(lit, cos * falloff, zero);
+    let spec = F4::select(lit, highlight * falloff, zero);
+    // The table's hits see the whole sky.
+    let k = avx2.splat(light.ambient * 1.0) + direct * (1.0 - light.ambient);
+    let rgb: [[f64; 4]; 3] =
+        std::array::from_fn(|c| ((hit.albedo[c] * k + spec) * light.color[c]).to_array());
+
+    let seen = up(&to([partner.x, partner.y, partner.z])).gt(zero).bits();
+    let pos = camera.position().coords;
+    let rel = V4 {
+        x: p.x - pos.x,
+        y: p.y - pos.y,
+        z: p.z - pos.z,
+    };
+    let z = V4::transformed(&camera.rotation().transpose(), &rel)
+        .z
+        .to_array();
+    Some(std::array::from_fn(|l| Raw {
+        rgb: [rgb[0][l] as f32, rgb[1][l] as f32, rgb[2][l] as f32],
+        depth: if seen & (1 << l) != 0 {
+            z[l] as f32
+        } else {
+            0.0
+        },
+        id: 0,
+        cavity: false,
+    }))
+}
+
+/// `x.powi(n)` lane by lane, as the compiler's runtime library computes it (squarings, the odd
+/// bits' factors multiplied in from the lowest).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+fn powi_lanes(x: F4, n: i32) -> F4 {
+    let (mut x, mut bits, mut product) = (x, n.unsigned_abs(), x.splat(1.0));
+    loop {
+        if bits & 1 != 0 {
+            product = product * x;
+        }
+        bits >>= 1;
+        if bits == 0 {
+            break;
+        }
+        x = x * x;
+    }
+    if n < 0 { 1.0 / product } else { product }
+}
+
 /// Which pixels sit on an edge: a 4-neighbour shows another surface or a clearly different
 /// radiance. The test of a pair of neighbours is symmetric (bit for bit: a − b = −(b − a) and
 /// a + b = b + a), so each pair is tested once and marks both.
@@ -159,6 +327,12 @@ fn edges(raw: &[Raw], w: usize, h: usize) -> Vec<bool> {
 /// The same scene, camera and generator state give the same frame, for any number of threads
 /// (rows are ray-cast in parallel; all random draws happen afterwards, in pixel order).
 pub fn render<R: Rng + ?Sized>(camera: &Camera, scene: &Scene, rng: &mut R) -> Frame {
+    render_with(camera, scene, rng, true)
+}
+
+/// [`render`], with the table's pixels four at a time where `wide` (and the processor has AVX2),
+/// else one at a time: the same frame either way.
+fn render_with<R: Rng + ?Sized>(camera: &Camera, scene: &Scene, rng: &mut R, wide: bool) -> Frame {
     let k = *camera.intrinsics();
     let (w, h) = (k.width as usize, k.height as usize);
     let noise = camera.params.noise;
@@ -169,11 +343,9 @@ pub fn render<R: Rng + ?Sized>(camera: &Camera, scene: &Scene, rng: &mut R) -> F
     let d_ref = scene.light.position_m[2].max(1e-3);
     let scene = &PreparedScene::new(scene, camera, partner);
     let mut raw = vec![Raw::default(); w * h];
-    raw.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
-        for (u, px) in row.iter_mut().enumerate() {
-            *px = trace_pixel(camera, scene, u as f64, v as f64, &partner, d_ref);
-        }
-    });
+    raw.par_chunks_mut(w)
+        .enumerate()
+        .for_each(|(v, row)| trace_row(camera, scene, v, row, &partner, d_ref, wide));
     // Edge pixels (other surface or contrast beside them) average 3×3 rays instead of one, in
     // place: a subsample casts its own ray and reads no other pixel.
     let edge = edges(&raw, w, h);
@@ -266,5 +438,62 @@ pub fn render<R: Rng + ?Sized>(camera: &Camera, scene: &Scene, rng: &mut R) -> F
         color,
         depth_m: depth,
         camera: camera.params,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    use super::*;
+    use crate::camera::CameraParams;
+    use crate::camera::scene::SceneParams;
+
+    /// The table's pixels four at a time give the frame of one at a time, byte for byte and bit
+    /// for bit, in plain and cluttered scenes; and most of a frame does go four at a time.
+    #[test]
+    fn the_wide_table_pixels_give_the_same_frames() {
+        let camera = CameraParams::default().camera().unwrap();
+        let mut scenes = ChaCha8Rng::seed_from_u64(21);
+        for params in [SceneParams::default(), SceneParams::hard()] {
+            for i in 0..2 {
+                let scene = Scene::random(&params, &mut scenes).unwrap();
+                let draw = |wide| {
+                    let mut rng = ChaCha8Rng::seed_from_u64(i);
+                    render_with(&camera, &scene, &mut rng, wide)
+                };
+                let (wide, narrow) = (draw(true), draw(false));
+                assert_eq!(wide.color.data, narrow.color.data, "colour, scene {i}");
+                let bits = |f: &Frame| f.depth_m.iter().map(|d| d.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&wide), bits(&narrow), "depth, scene {i}");
+            }
+        }
+        #[cfg(target_arch = "x86_64")]
+        if let Some(avx2) = Avx2::detect() {
+            let scene = Scene::random(&SceneParams::default(), &mut scenes).unwrap();
+            let k = *camera.intrinsics();
+            let noise = camera.params.noise;
+            let partner = camera.position().coords
+                + camera.rotation() * Vector3::new(noise.baseline_m, 0.0, 0.0);
+            let prepared = PreparedScene::new(&scene, &camera, partner);
+            let d_ref = scene.light.position_m[2].max(1e-3);
+            let (mut wide, mut groups) = (0, 0);
+            for v in (0..k.height).step_by(7) {
+                for u0 in (0..k.width - 3).step_by(4) {
+                    let u = std::array::from_fn(|l| f64::from(u0) + l as f64);
+                    // SAFETY: `Avx2::detect` found AVX2.
+                    let four = unsafe {
+                        table_pixels(avx2, &camera, &prepared, u, f64::from(v), &partner, d_ref)
+                    };
+                    wide += usize::from(four.is_some());
+                    groups += 1;
+                }
+            }
+            assert!(
+                wide * 2 > groups,
+                "{wide} of {groups} groups four at a time"
+            );
+        }
     }
 }

@@ -10,6 +10,8 @@
 use nalgebra::{Matrix3, Vector3};
 
 use super::bounds::Aabb;
+#[cfg(target_arch = "x86_64")]
+use pih_sim::lanes::{F4, V4};
 
 /// Cells along each side of the grid.
 const CELLS: usize = 48;
@@ -124,6 +126,12 @@ impl Fan {
     pub(super) fn at(&self, qx: f64, qy: f64) -> &[u32] {
         let fx = (qx - self.lo[0]) * self.per_unit[0];
         let fy = (qy - self.lo[1]) * self.per_unit[1];
+        self.cell(fx, fy)
+    }
+
+    /// The list of the grid's point (fx, fy) (in cells from its lowest corner).
+    #[inline(always)]
+    fn cell(&self, fx: f64, fy: f64) -> &[u32] {
         let n = CELLS as f64;
         if fx >= 0.0 && fx < n && fy >= 0.0 && fy < n {
             let i = fy as u32 as usize * CELLS + fx as u32 as usize;
@@ -133,6 +141,31 @@ impl Fan {
         } else {
             &self.outside
         }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl Fan {
+    /// Whether the lists of [`Self::at`] are empty for all four directions (qx[l], qy[l], 1):
+    /// the same cells, from the same arithmetic lane by lane.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub(super) fn none_at_lanes(&self, qx: F4, qy: F4) -> bool {
+        let fx = ((qx - self.lo[0]) * self.per_unit[0]).to_array();
+        let fy = ((qy - self.lo[1]) * self.per_unit[1]).to_array();
+        (0..4).all(|l| self.cell(fx[l], fy[l]).is_empty())
+    }
+
+    /// Whether the lists of [`Self::along`] are empty for all four directions `w` (W).
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub(super) fn none_along_lanes(&self, w: &V4) -> bool {
+        let c = V4::transformed(&self.to_fan, w);
+        if c.z.gt(c.z.splat(0.0)).bits() != 0b1111 {
+            return self.all.is_empty();
+        }
+        let inv = 1.0 / c.z;
+        self.none_at_lanes(c.x * inv, c.y * inv)
     }
 }
 

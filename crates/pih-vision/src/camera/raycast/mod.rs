@@ -23,6 +23,8 @@ mod table;
 mod wave;
 
 pub(crate) use prepared::PreparedScene;
+#[cfg(target_arch = "x86_64")]
+pub(crate) use prepared::unit;
 
 /// A ray in W with a unit direction.
 #[derive(Debug, Clone, Copy)]

@@ -4,8 +4,12 @@ use nalgebra::Vector3;
 
 use super::local::Turn;
 use super::wave::sine;
+#[cfg(target_arch = "x86_64")]
+use super::wave::sine_lanes;
 use super::{EPS, Hit, Ray, RayCast};
 use crate::camera::scene::Table;
+#[cfg(target_arch = "x86_64")]
+use pih_sim::lanes::{F4, V4};
 
 impl Table {
     /// The distance along `ray` at which it comes down onto the table, if it does within
@@ -34,6 +38,25 @@ impl Table {
             }
         };
         Hit::new(t, Vector3::z(), &self.material, albedo, 1.0)
+    }
+
+    /// [`Self::hit_at`]'s albedo at four points p (W, on the table) at once, lane by lane the
+    /// same bits; `None` where a point lies on a mark or a grain's sine needs libm (the caller
+    /// then takes the scalar path).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub(super) fn albedo_lanes(&self, p: &V4, grain: Turn) -> Option<[F4; 3]> {
+        let (x, y) = (p.x.to_array(), p.y.to_array());
+        if (0..4).any(|l| self.marks.iter().any(|m| m.covers(x[l], y[l]))) {
+            return None;
+        }
+        let [f, _, k, ph] = self.grain;
+        let s = p.x * grain.cos + p.y * grain.sin;
+        let first = sine_lanes(s * f + ph)?;
+        let second = sine_lanes(s * (2.7 * f) + 1.3 * ph)?;
+        let g = (first * 0.7 + second * 0.3) * k + 1.0;
+        Some(self.material.albedo.map(|v| (g * v).clamp(0.0, 1.0)))
     }
 }
 

@@ -10,6 +10,8 @@
 use std::f64::consts::FRAC_2_PI;
 
 use crate::camera::gamma::ROUNDING;
+#[cfg(target_arch = "x86_64")]
+use pih_sim::lanes::F4;
 
 /// π/2 in three parts: the first two with 32 significant bits, so that k times them is exact for
 /// |k| < 2^21, the third the rest rounded.
@@ -71,6 +73,35 @@ pub(super) fn sine(a: f64) -> f64 {
     }
 }
 
+/// [`sine`] of four arguments at once, lane by lane the same bits; `None` where a lane is beyond
+/// the reduced range or NaN (the caller then takes the scalar path).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+pub(super) fn sine_lanes(a: F4) -> Option<F4> {
+    let avx2 = a.avx2();
+    let within = a.lt(avx2.splat(REDUCED)).and((-a).lt(avx2.splat(REDUCED)));
+    if within.bits() != 0b1111 {
+        return None;
+    }
+    let shifted = a * FRAC_2_PI + ROUNDING;
+    let k = shifted - ROUNDING;
+    let r = ((a - k * HALF_PI[0]) - k * HALF_PI[1]) - k * HALF_PI[2];
+    let r2 = r * r;
+    let horner = |c: &[f64; 8]| {
+        c[..7]
+            .iter()
+            .rev()
+            .fold(avx2.splat(c[7]), |acc, &ci| acc * r2 + ci)
+    };
+    let sin = r + r * r2 * horner(&S);
+    let cos = 1.0 - r2 * 0.5 + r2 * r2 * horner(&C);
+    let quadrant = shifted.to_array().map(|x| x.to_bits() & 3);
+    let bit = |b: u64| avx2.mask((0..4).fold(0, |m, l| m | (u32::from(quadrant[l] & b != 0) << l)));
+    let value = F4::select(bit(1), cos, sin);
+    Some(F4::select(bit(2), -value, value))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -110,6 +141,31 @@ mod tests {
             assert_eq!(sine(a).to_bits(), a.sin().to_bits(), "{a}");
         }
         assert!(sine(f64::NAN).is_nan());
+    }
+
+    /// Four at a time, the same bits, in every quadrant and at its boundaries; beyond the reduced
+    /// range or for NaN the lanes decline.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn sine_lanes_are_sine() {
+        let Some(avx2) = pih_sim::lanes::Avx2::detect() else {
+            return;
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        for i in 0..500_000u32 {
+            let a: [f64; 4] = std::array::from_fn(|_| match i % 3 {
+                0 => rng.random_range(-3000.0..3000.0),
+                1 => f64::from(rng.random_range(-40..40i32)) * std::f64::consts::FRAC_PI_4,
+                _ => rng.random_range(-REDUCED..REDUCED) * 0.999_999,
+            });
+            // SAFETY (both calls): `Avx2::detect` found AVX2.
+            let lanes = unsafe { sine_lanes(avx2.lanes(a)) }.expect("within the reduced range");
+            let scalar = a.map(|x| sine(x).to_bits());
+            assert_eq!(lanes.to_array().map(f64::to_bits), scalar, "{a:?}");
+        }
+        for bad in [REDUCED, -REDUCED, f64::NAN, f64::INFINITY] {
+            assert!(unsafe { sine_lanes(avx2.lanes([0.5, bad, 1.0, 2.0])) }.is_none());
+        }
     }
 
     /// The truncation of the series is far below the rounding: at r = π/4 the next terms are
