@@ -8,10 +8,12 @@
 
 use nalgebra::{Matrix3, Vector3};
 
+#[cfg(target_arch = "x86_64")]
+use super::EPS;
 use super::bounds::{Aabb, inverse};
 use super::fan::Fan;
 use super::local::Turn;
-use super::{EPS, Hit, Nearest, Ray};
+use super::{Hit, Nearest, Ray};
 use crate::camera::Camera;
 use crate::camera::scene::Scene;
 #[cfg(target_arch = "x86_64")]
