@@ -170,9 +170,8 @@ impl<'a> PreparedScene<'a> {
 
     /// Four camera rays through image points (u[l], v) (pixels) at once, where each meets the
     /// table and nothing else, away from its marks: the points hit (W, m) and their albedos,
-    /// lane by lane the bits of [`Self::cast_pixel`] and
-    /// `Table::hit_at`. `None` where any ray may meet something else, or its colour needs the
-    /// scalar path.
+    /// lane by lane the bits of [`Self::cast_pixel`] and `Table::hit_at`. `None` where any ray
+    /// may meet something else, or its colour needs the scalar path.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     #[inline]
