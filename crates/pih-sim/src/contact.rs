@@ -393,7 +393,8 @@ impl ContactModel {
             self.gather(fixture, p, &rm, reach);
         }
 
-        // Peg surface against the fixture's faces.
+        // Peg surface against the fixture's faces; in the wide build the fixture's edges as well
+        // (after them, as the scalar loops take them), and the scalar loops below take nothing.
         #[cfg(target_arch = "x86_64")]
         let wide = match self.avx2 {
             Some(avx2) if WIDE => {
@@ -406,6 +407,7 @@ impl ContactModel {
                     reach,
                 };
                 self.surface_lanes::<ENERGY, F>(avx2, fixture, &motion, &mut sums, h_prev);
+                self.edge_lanes::<ENERGY>(avx2, &motion, &mut sums, h_prev);
                 true
             }
             _ => false,
@@ -458,18 +460,6 @@ impl ContactModel {
         // so they need no speculative treatment.
         let rt = rm.transpose();
         let offset = self.surface.samples.len();
-        #[cfg(target_arch = "x86_64")]
-        if let (Some(avx2), true) = (self.avx2, WIDE) {
-            let motion = Motion {
-                p,
-                rm: &rm,
-                v,
-                w,
-                h,
-                reach,
-            };
-            self.edge_lanes::<ENERGY>(avx2, &motion, &mut sums, h_prev);
-        }
         let one_by_one: &[u32] = if wide { &[] } else { &self.candidates.edges };
         for &e in one_by_one {
             let e = e as usize;
