@@ -17,16 +17,21 @@
 //! and damping projected for a step of length h. Nothing here allocates after construction.
 //!
 //! Where the processor has AVX2 the integral runs a build of itself that takes the candidate
-//! samples, the peg's and the fixture's edges', four at a time through their transforms, queries
-//! and normal laws ([`crate::lanes`]); the stick states and sums then take them one at a time, in
-//! order, so the results are the scalar build's bit for bit.
+//! samples, the peg's and the fixture's edges', four at a time through their transforms, queries,
+//! normal laws and stick states ([`crate::lanes`]), each lane with the scalar operations in their
+//! order. Each lane keeps its own sums of the wrench and stiffness terms, added up at the end: the
+//! same terms in another order of addition, so the wide build's loads are the scalar build's to
+//! rounding (a few units in the last place), not bit for bit. Results are therefore the same
+//! bits on every run on one machine, whatever the thread count, but may differ in their last bits
+//! between a processor with AVX2 and one without.
 //!
 //! Most samples are far from contact most of the time, and a control step moves the peg by
 //! micrometres. The model therefore keeps a list of the samples that could touch before the peg
 //! has moved a set distance (a Verlet list, as molecular dynamics keeps its neighbours), and
 //! tests only those until the distance travelled, bounded from the poses, uses it up. The list
-//! holds every sample a full pass would test, in the same order, so the wrench and the stiffness
-//! are those of the full pass bit for bit.
+//! holds every sample a full pass would test, in the same order, so the scalar build's wrench and
+//! stiffness are those of the full pass bit for bit. The wide build takes the list's samples in
+//! fours, so the order of its sums, and with it their last bits, follow the list.
 
 #[cfg(target_arch = "x86_64")]
 use std::ops::Not;
@@ -351,7 +356,7 @@ impl ContactModel {
     }
 
     /// The integral's wide build: the peg's samples four at a time ([`crate::lanes`]), and all
-    /// of it compiled for AVX2. The same bits as the scalar build.
+    /// of it compiled for AVX2. The scalar build's loads to rounding (its sums' order differs).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn integrate_avx2<const ENERGY: bool, F: Fixture + ?Sized>(
@@ -406,8 +411,10 @@ impl ContactModel {
                     h,
                     reach,
                 };
-                self.surface_lanes::<ENERGY, F>(avx2, fixture, &motion, &mut sums, h_prev);
-                self.edge_lanes::<ENERGY>(avx2, &motion, &mut sums, h_prev);
+                let mut lanes = LaneSums::new(avx2);
+                self.surface_lanes::<ENERGY, F>(avx2, fixture, &motion, &mut lanes, h_prev);
+                self.edge_lanes::<ENERGY>(avx2, &motion, &mut lanes, h_prev);
+                sums = lanes.total();
                 true
             }
             _ => false,
@@ -536,8 +543,8 @@ impl ContactModel {
     }
 
     /// The peg-surface loop of [`Self::integrate_with`] four candidates at a time: positions,
-    /// normals, the fixture's queries and the normal laws in lanes, then each sample that touches
-    /// or may in the step into the sums, in the candidates' order, as the scalar loop adds them.
+    /// normals, the fixture's queries, the normal laws, and for the samples that touch or may in
+    /// the step, stick states and sums ([`add_lanes`]), all in lanes.
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
     fn surface_lanes<const ENERGY: bool, F: Fixture + ?Sized>(
@@ -545,7 +552,7 @@ impl ContactModel {
         avx2: Avx2,
         fixture: &F,
         motion: &Motion<'_>,
-        sums: &mut Sums,
+        sums: &mut LaneSums,
         h_prev: f64,
     ) {
         let Motion {
@@ -606,36 +613,38 @@ impl ContactModel {
             let pressed = depth.gt(zero);
             let damped = rate * damping + 1.0;
             let f = k * depth * damped;
-            let f_n = F4::select(pressed, f, zero).to_array();
-            let f_lin = F4::select(pressed, f, k * depth).to_array();
-            let k_n = F4::select(pressed, k * damped, k).to_array();
-            let k_t = F4::select(pressed, k * kt_ratio, zero).to_array();
-            let energy = F4::select(pressed, k * 0.5 * depth * depth, zero).to_array();
-            let (r, n, vi) = (r.to_lanes(), n.to_lanes(), vi.to_lanes());
-            for l in (0..chunk.len()).filter(|l| touch & (1 << l) != 0) {
-                let law = NormalLaw {
-                    f_n: f_n[l],
-                    f_lin: f_lin[l],
-                    k_n: k_n[l],
-                    k_t: k_t[l],
-                    energy: energy[l],
-                };
-                let stick = &mut self.sticks[index[l]];
-                add::<ENERGY>(sums, stick, step, friction, r[l], n[l], vi[l], law, h_prev);
-            }
+            let law = LawLanes {
+                f_n: F4::select(pressed, f, zero),
+                f_lin: F4::select(pressed, f, k * depth),
+                k_n: F4::select(pressed, k * damped, k),
+                k_t: F4::select(pressed, k * kt_ratio, zero),
+                energy: F4::select(pressed, k * 0.5 * depth * depth, zero),
+            };
+            let live = touch & ((1 << chunk.len()) - 1);
+            let lanes = Terms { r, n, vi, law };
+            add_lanes::<ENERGY>(
+                sums,
+                &mut self.sticks,
+                index,
+                live,
+                step,
+                friction,
+                &lanes,
+                h_prev,
+            );
         }
     }
 
     /// The fixture-edge loop of [`Self::integrate_with`] four candidates at a time: transforms,
-    /// culling, the peg's signed distance, the fillet's test and the line load in lanes, then each
-    /// edge sample in contact into its stick state and the sums, in the candidates' order.
+    /// culling, the peg's signed distance, the fillet's test, the line load, and for the edge
+    /// samples in contact, stick states and sums ([`add_lanes`]), all in lanes.
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
     fn edge_lanes<const ENERGY: bool>(
         &mut self,
         avx2: Avx2,
         motion: &Motion<'_>,
-        sums: &mut Sums,
+        sums: &mut LaneSums,
         h_prev: f64,
     ) {
         let Motion { p, rm, v, w, .. } = *motion;
@@ -718,22 +727,26 @@ impl ContactModel {
             let q = avx2.splat(4.0 / 3.0 * kf) * depth * width * length;
             let k_n = avx2.splat(2.0 * kf) * width * length;
             let damped = rate * damping + 1.0;
-            let f = (q * damped).to_array();
-            let k_n_damped = (k_n * damped).to_array();
-            let k_t = (k_n * kt_ratio).to_array();
-            let energy = (q * 0.4 * depth).to_array();
-            let (r, n, vi) = (r.to_lanes(), n.to_lanes(), vi.to_lanes());
-            for l in (0..LANES).filter(|l| touch & (1 << l) != 0) {
-                let law = NormalLaw {
-                    f_n: f[l],
-                    f_lin: f[l],
-                    k_n: k_n_damped[l],
-                    k_t: k_t[l],
-                    energy: energy[l],
-                };
-                let stick = &mut self.sticks[offset + index[l]];
-                add::<ENERGY>(sums, stick, step, friction, r[l], n[l], vi[l], law, h_prev);
-            }
+            let f = q * damped;
+            let law = LawLanes {
+                f_n: f,
+                f_lin: f,
+                k_n: k_n * damped,
+                k_t: k_n * kt_ratio,
+                energy: q * 0.4 * depth,
+            };
+            let sticks = index.map(|i| offset + i);
+            let lanes = Terms { r, n, vi, law };
+            add_lanes::<ENERGY>(
+                sums,
+                &mut self.sticks,
+                sticks,
+                touch,
+                step,
+                friction,
+                &lanes,
+                h_prev,
+            );
         }
     }
 
@@ -928,6 +941,235 @@ fn add<const ENERGY: bool>(
     sums.active += 1;
 }
 
+/// The sums of one evaluation in the wide build, lane by lane: lane l holds the terms of the
+/// samples that took lane l of their group of four. Added up lane after lane at the end, they are
+/// [`Sums`] in another order of addition, so the wide build's totals may differ from the scalar
+/// build's in their last bits.
+#[cfg(target_arch = "x86_64")]
+struct LaneSums {
+    wrench: [F4; 6],
+    speculative: [F4; 6],
+    lower: [F4; 21],
+    s0: F4,
+    s1: [F4; 3],
+    s2: [F4; 6],
+    energy: F4,
+    active: usize,
+}
+
+#[cfg(target_arch = "x86_64")]
+impl LaneSums {
+    #[inline(always)]
+    fn new(avx2: Avx2) -> Self {
+        let zero = avx2.splat(0.0);
+        Self {
+            wrench: [zero; 6],
+            speculative: [zero; 6],
+            lower: [zero; 21],
+            s0: zero,
+            s1: [zero; 3],
+            s2: [zero; 6],
+            energy: zero,
+            active: 0,
+        }
+    }
+
+    /// Each sum's lanes added in lane order.
+    #[inline(always)]
+    fn total(&self) -> Sums {
+        let six = |a: &[F4; 6]| Vector6::from_fn(|i, _| a[i].sum());
+        Sums {
+            wrench: six(&self.wrench),
+            speculative: six(&self.speculative),
+            lower: self.lower.map(F4::sum),
+            s0: self.s0.sum(),
+            s1: Vector3::from_fn(|i, _| self.s1[i].sum()),
+            s2: self.s2.map(F4::sum),
+            energy: self.energy.sum(),
+            active: self.active,
+        }
+    }
+}
+
+/// Four samples' normal laws ([`NormalLaw`]), one a lane.
+#[cfg(target_arch = "x86_64")]
+struct LawLanes {
+    f_n: F4,
+    f_lin: F4,
+    k_n: F4,
+    k_t: F4,
+    energy: F4,
+}
+
+/// What four samples bring to the sums, one a lane: lever arms r from O, contact normals n and
+/// contact point velocities (W, m, 1, m/s), and normal laws.
+#[cfg(target_arch = "x86_64")]
+struct Terms {
+    r: V4,
+    n: V4,
+    vi: V4,
+    law: LawLanes,
+}
+
+/// [`add`] for the samples of the lanes whose bits are set in `live` (the others bring nothing),
+/// whose stick states are `sticks[stick[l]]`. Each stick state gets the scalar operations in their
+/// order, so it holds the scalar build's bits; the sums are added lane by lane.
+#[cfg(target_arch = "x86_64")]
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn add_lanes<const ENERGY: bool>(
+    sums: &mut LaneSums,
+    sticks: &mut [Stick],
+    stick: [usize; LANES],
+    live: u32,
+    step: u64,
+    friction: f64,
+    terms: &Terms,
+    h_prev: f64,
+) {
+    if live == 0 {
+        return;
+    }
+    let Terms { r, n, vi, law } = terms;
+    let avx2 = law.f_n.avx2();
+    let zero = avx2.splat(0.0);
+    let on = avx2.mask(live);
+    // The lanes left out carry zero normals and laws, so every term they bring is zero (their
+    // normals may be NaN where the query found no face).
+    let n = V4 {
+        x: F4::select(on, n.x, zero),
+        y: F4::select(on, n.y, zero),
+        z: F4::select(on, n.z, zero),
+    };
+    let kept = on.and(law.f_lin.gt(zero).or(law.f_n.equals(zero)));
+    let f_n = F4::select(kept, law.f_n.max(zero), zero);
+    let f_lin = F4::select(kept, law.f_lin, zero);
+    let k_n = F4::select(kept, law.k_n, zero);
+    let k_t = F4::select(on, law.k_t, zero);
+
+    let last = stick.map(|i| sticks[i].last_contact);
+    let carried = on.and(avx2.equal_u64(last, step - 1));
+    let anchor = |c: fn(&Vector3<f64>) -> f64| avx2.lanes(stick.map(|i| c(&sticks[i].anchor)));
+    let u = V4 {
+        x: F4::select(carried, anchor(|a| a.x) + vi.x * h_prev, zero),
+        y: F4::select(carried, anchor(|a| a.y) + vi.y * h_prev, zero),
+        z: F4::select(carried, anchor(|a| a.z) + vi.z * h_prev, zero),
+    };
+    let along = n.dot(&u);
+    let u = V4 {
+        x: u.x - n.x * along,
+        y: u.y - n.y * along,
+        z: u.z - n.z * along,
+    };
+    let stiff = -k_t;
+    let f_t = V4 {
+        x: stiff * u.x,
+        y: stiff * u.y,
+        z: stiff * u.z,
+    };
+    let limit = f_n * friction;
+    let squared = f_t.dot(&f_t);
+    let sliding = k_t.gt(zero).and(squared.le(limit * limit)).not();
+    let (f_t, u) = if sliding.and(on).any() {
+        let norm = squared.sqrt();
+        let scale = limit / norm;
+        let moving = norm.gt(zero);
+        let slip = V4 {
+            x: F4::select(moving, f_t.x * scale, zero),
+            y: F4::select(moving, f_t.y * scale, zero),
+            z: F4::select(moving, f_t.z * scale, zero),
+        };
+        let elastic = k_t.gt(zero);
+        let pick = |a: &V4, b: &V4| V4 {
+            x: F4::select(sliding, a.x, b.x),
+            y: F4::select(sliding, a.y, b.y),
+            z: F4::select(sliding, a.z, b.z),
+        };
+        let give = V4 {
+            x: F4::select(elastic, -slip.x / k_t, zero),
+            y: F4::select(elastic, -slip.y / k_t, zero),
+            z: F4::select(elastic, -slip.z / k_t, zero),
+        };
+        (pick(&slip, &f_t), pick(&give, &u))
+    } else {
+        (f_t, u)
+    };
+    let held = u.to_lanes();
+    for l in (0..LANES).filter(|l| live & (1 << l) != 0) {
+        let s = &mut sticks[stick[l]];
+        s.anchor = held[l];
+        s.last_contact = step;
+    }
+
+    let f = V4 {
+        x: n.x * f_n + f_t.x,
+        y: n.y * f_n + f_t.y,
+        z: n.z * f_n + f_t.z,
+    };
+    let m = r.cross(&f);
+    for (acc, term) in sums.wrench.iter_mut().zip([f.x, f.y, f.z, m.x, m.y, m.z]) {
+        *acc = *acc + term;
+    }
+    if f_lin.equals(f_n).not().any() {
+        let pull = f_lin - f_n;
+        let fl = V4 {
+            x: n.x * pull,
+            y: n.y * pull,
+            z: n.z * pull,
+        };
+        let ml = r.cross(&fl);
+        for (acc, term) in sums
+            .speculative
+            .iter_mut()
+            .zip([fl.x, fl.y, fl.z, ml.x, ml.y, ml.z])
+        {
+            *acc = *acc + term;
+        }
+    }
+    if ENERGY {
+        let energy = F4::select(on, law.energy, zero);
+        sums.energy = sums.energy + (energy + k_t * 0.5 * u.dot(&u));
+    }
+
+    let rn = r.cross(&n);
+    let g = [n.x, n.y, n.z, rn.x, rn.y, rn.z];
+    let weight = k_n - k_t;
+    if n.x.equals(zero).and(n.y.equals(zero)).bits() == (1 << LANES) - 1 {
+        // Horizontal faces only (most contacts): g = [0, 0, n_z, r_y n_z, -r_x n_z, 0].
+        for (k, (i, j)) in [(2, 2), (3, 2), (3, 3), (4, 2), (4, 3), (4, 4)]
+            .into_iter()
+            .enumerate()
+        {
+            let acc = &mut sums.lower[LOWER_ZXY[k]];
+            *acc = *acc + weight * g[i] * g[j];
+        }
+    } else {
+        let mut k = 0;
+        for i in 0..6 {
+            let wi = weight * g[i];
+            for gj in &g[..=i] {
+                sums.lower[k] = sums.lower[k] + wi * *gj;
+                k += 1;
+            }
+        }
+    }
+    sums.s0 = sums.s0 + k_t;
+    for (acc, x) in sums.s1.iter_mut().zip([r.x, r.y, r.z]) {
+        *acc = *acc + x * k_t;
+    }
+    for (acc, x) in sums.s2.iter_mut().zip([
+        r.x * r.x,
+        r.y * r.x,
+        r.y * r.y,
+        r.z * r.x,
+        r.z * r.y,
+        r.z * r.z,
+    ]) {
+        *acc = *acc + x * k_t;
+    }
+    sums.active += live.count_ones() as usize;
+}
+
 /// M v for a 3x3 matrix, written out: the hot loops' transforms compile to straight-line code.
 #[inline(always)]
 fn mat_vec(m: &Matrix3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
@@ -946,7 +1188,7 @@ const LOWER_ZXY: [usize; 6] = [5, 8, 9, 12, 13, 14];
 mod tests {
     use nalgebra::{Rotation3, Vector2, Vector3, Vector6};
 
-    use super::ContactModel;
+    use super::{ContactLoad, ContactModel};
     use crate::TestBedConfig;
     use crate::fixture::{Fixture, HolePlate};
     use crate::peg::{PegShape, PegSurface};
@@ -966,12 +1208,47 @@ mod tests {
         [0.0008, 0.0004, 0.0006, 0.0, 0.0],
     ];
 
+    /// The two builds' loads agree to rounding: the same samples in contact, and each entry of
+    /// the wrenches and matrices within 1e-12 of the largest of its quantity (the wide build adds
+    /// the same terms in another order).
+    fn assert_close(a: &ContactLoad, b: &ContactLoad, ea: f64, eb: f64, context: &str) {
+        assert_eq!(a.active, b.active, "{context}");
+        let near = |x: &[f64], y: &[f64], what: &str| {
+            let scale = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            for (u, v) in x.iter().zip(y) {
+                assert!(
+                    (u - v).abs() <= 1e-12 * scale,
+                    "{what}: {u} against {v} (scale {scale}), {context}"
+                );
+            }
+        };
+        near(a.wrench.as_slice(), b.wrench.as_slice(), "wrench");
+        near(
+            a.solver_wrench.as_slice(),
+            b.solver_wrench.as_slice(),
+            "solver wrench",
+        );
+        near(
+            a.step_matrix.as_slice(),
+            b.step_matrix.as_slice(),
+            "step matrix",
+        );
+        near(
+            a.stiffness_velocity.as_slice(),
+            b.stiffness_velocity.as_slice(),
+            "K v",
+        );
+        near(&[ea], &[eb], "energy");
+    }
+
     /// The list of candidates changes how many samples are tested, never the answer: along a
     /// path through every kind of contact, keeping it gives the loads of gathering it afresh at
-    /// every step, bit for bit. So does the wide build (four samples at a time, where the
-    /// processor has AVX2) against the scalar one, energy included.
+    /// every step, bit for bit in the scalar build, and to rounding in the wide one (four samples
+    /// at a time, where the processor has AVX2), whose sums add the terms in an order the list
+    /// decides. The wide build's loads are the scalar build's to rounding, energy included, and
+    /// its stick states are the scalar build's bit for bit.
     #[test]
-    fn the_candidate_list_gives_the_full_pass_bit_for_bit() {
+    fn the_candidate_list_gives_the_full_pass() {
         for chamfer in [0.0, 0.0004] {
             let mut cfg = TestBedConfig::default();
             cfg.hole.chamfer = chamfer;
@@ -983,12 +1260,13 @@ mod tests {
                 plate.edges(EDGE_SPACING * res),
                 cfg.contact,
             );
-            let (mut kept, mut fresh, mut wide) = (model.clone(), model.clone(), model.clone());
-            // The scalar build, whatever the processor: the wide one must give its bits.
-            let mut narrow = model;
+            let (mut kept, mut fresh) = (model.clone(), model.clone());
+            // The scalar build, whatever the processor.
+            let (mut narrow, mut narrow_fresh) = (model.clone(), model);
             #[cfg(target_arch = "x86_64")]
             {
                 narrow.avx2 = None;
+                narrow_fresh.avx2 = None;
             }
             let h = cfg.timing.dt;
             let (mut gathers, mut steps, mut touching, mut edged) = (0, 0, 0, 0);
@@ -1009,22 +1287,24 @@ mod tests {
                     let q: [f64; 5] = std::array::from_fn(|j| a[j] + t * (b[j] - a[j]));
                     let p = Vector3::new(q[0], q[1], q[2]);
                     let rot = Rotation3::from_euler_angles(q[3], q[4], 0.0);
+                    let context = format!("chamfer {chamfer}, step {steps}");
                     fresh.candidates.last = None;
-                    let one = kept.evaluate(&plate, &p, &rot, &v, &w, h);
-                    let two = fresh.evaluate(&plate, &p, &rot, &v, &w, h);
-                    assert_eq!(one, two, "chamfer {chamfer}, step {steps}");
+                    narrow_fresh.candidates.last = None;
+                    let (one, e1) = kept.evaluate_with_energy(&plate, &p, &rot, &v, &w, h);
+                    let (two, e2) = fresh.evaluate_with_energy(&plate, &p, &rot, &v, &w, h);
                     let (three, e3) = narrow.evaluate_with_energy(&plate, &p, &rot, &v, &w, h);
-                    let (four, e4) = wide.evaluate_with_energy(&plate, &p, &rot, &v, &w, h);
-                    assert_eq!(one, three, "scalar build: chamfer {chamfer}, step {steps}");
-                    assert_eq!(
-                        (one, e4.to_bits()),
-                        (four, e3.to_bits()),
-                        "energy, step {steps}"
-                    );
+                    let four = narrow_fresh.evaluate(&plate, &p, &rot, &v, &w, h);
+                    assert_eq!(three, four, "scalar build: {context}");
+                    assert_close(&one, &two, e1, e2, &format!("wide build: {context}"));
+                    assert_close(&one, &three, e1, e3, &format!("wide and scalar: {context}"));
+                    for (a, b) in narrow.sticks.iter().zip(&kept.sticks) {
+                        assert_eq!(a.last_contact, b.last_contact, "{context}");
+                        assert_eq!(a.anchor, b.anchor, "stick state, {context}");
+                    }
                     gathers += usize::from(kept.candidates.travel == 0.0);
                     touching += usize::from(one.active > 0);
-                    let edges = &wide.sticks[wide.surface.samples.len()..];
-                    edged += usize::from(edges.iter().any(|s| s.last_contact == wide.step));
+                    let edges = &kept.sticks[kept.surface.samples.len()..];
+                    edged += usize::from(edges.iter().any(|s| s.last_contact == kept.step));
                     steps += 1;
                 }
             }

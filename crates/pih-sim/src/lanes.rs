@@ -4,17 +4,18 @@
 //! gate, and one sample's chain is longer than the processor can look ahead: four samples'
 //! chains side by side, one AVX instruction for all four, run in little more than the time of
 //! one. Each operation is the scalar one lane by lane (no fused multiply-add, no reordering), so
-//! a lane holds the bits the scalar code would, and the integral's results do not depend on
-//! which build of it runs.
+//! a lane holds the bits the scalar code would. Only the integral's sums differ from the scalar
+//! build's: each lane keeps its own, and they are added up at the end ([`F4::sum`]).
 //!
 //! Lanes can only be made from an [`Avx2`], which exists only where the processor has AVX2; so
 //! every value here is proof that its instructions can run.
 
 use std::arch::x86_64::{
-    __m256d, _CMP_GE_OQ, _CMP_GT_OQ, _CMP_LE_OQ, _CMP_LT_OQ, _mm256_add_pd, _mm256_and_pd,
-    _mm256_blendv_pd, _mm256_castsi256_pd, _mm256_cmp_pd, _mm256_div_pd, _mm256_loadu_pd,
-    _mm256_movemask_pd, _mm256_mul_pd, _mm256_or_pd, _mm256_set_epi64x, _mm256_set1_epi64x,
-    _mm256_set1_pd, _mm256_sqrt_pd, _mm256_storeu_pd, _mm256_sub_pd, _mm256_xor_pd,
+    __m256d, _CMP_EQ_OQ, _CMP_GE_OQ, _CMP_GT_OQ, _CMP_LE_OQ, _CMP_LT_OQ, _mm256_add_pd,
+    _mm256_and_pd, _mm256_and_si256, _mm256_blendv_pd, _mm256_castsi256_pd, _mm256_cmp_pd,
+    _mm256_cmpeq_epi64, _mm256_div_pd, _mm256_loadu_pd, _mm256_loadu_si256, _mm256_movemask_pd,
+    _mm256_mul_pd, _mm256_or_pd, _mm256_set_epi64x, _mm256_set1_epi64x, _mm256_set1_pd,
+    _mm256_sqrt_pd, _mm256_storeu_pd, _mm256_sub_pd, _mm256_xor_pd,
 };
 use std::ops::{Add, Div, Mul, Neg, Not, Sub};
 
@@ -56,8 +57,25 @@ impl Avx2 {
     /// Lane l is true where bit l of `bits` is set.
     #[inline(always)]
     pub fn mask(self, bits: u32) -> B4 {
-        let lane = |l: u32| if bits & (1 << l) != 0 { -1 } else { 0 };
-        B4(unsafe { _mm256_castsi256_pd(_mm256_set_epi64x(lane(3), lane(2), lane(1), lane(0))) })
+        // Each lane keeps its own bit of `bits` and compares it with that bit.
+        unsafe {
+            let bit = _mm256_set_epi64x(8, 4, 2, 1);
+            let kept = _mm256_and_si256(_mm256_set1_epi64x(i64::from(bits)), bit);
+            B4(_mm256_castsi256_pd(_mm256_cmpeq_epi64(kept, bit)))
+        }
+    }
+
+    /// Lane l is true where `a[l] == b`.
+    #[inline(always)]
+    pub fn equal_u64(self, a: [u64; LANES], b: u64) -> B4 {
+        let lanes = a.map(|x| x as i64);
+        unsafe {
+            let a = _mm256_loadu_si256(lanes.as_ptr().cast());
+            B4(_mm256_castsi256_pd(_mm256_cmpeq_epi64(
+                a,
+                _mm256_set1_epi64x(b as i64),
+            )))
+        }
     }
 }
 
@@ -143,6 +161,19 @@ impl F4 {
     #[inline(always)]
     pub fn ge(self, o: F4) -> B4 {
         B4(unsafe { _mm256_cmp_pd::<_CMP_GE_OQ>(self.0, o.0) })
+    }
+
+    /// self == o, lane by lane (false where either is NaN; -0 equals +0).
+    #[inline(always)]
+    pub fn equals(self, o: F4) -> B4 {
+        B4(unsafe { _mm256_cmp_pd::<_CMP_EQ_OQ>(self.0, o.0) })
+    }
+
+    /// The sum of the lanes, taken in lane order (((a₀ + a₁) + a₂) + a₃).
+    #[inline(always)]
+    pub fn sum(self) -> f64 {
+        let a = self.to_array();
+        ((a[0] + a[1]) + a[2]) + a[3]
     }
 
     /// `a` where `m`, else `b`, lane by lane.
@@ -308,10 +339,17 @@ mod tests {
         assert_eq!(a.le(b).bits(), test(|p, q| p <= q));
         assert_eq!(a.gt(b).bits(), test(|p, q| p > q));
         assert_eq!(a.ge(b).bits(), test(|p, q| p >= q));
+        assert_eq!(a.equals(b).bits(), test(|p, q| p == q));
+        assert_eq!(b.sum(), ((0.25 + 0.0) + 1.0) - 2.0);
         assert!(a.clamp(0.0, 1.0).to_array()[2].is_nan());
         assert_eq!(a.clamp(0.0, 1.0).to_array()[3], 1.0);
         let m = avx2.mask(0b0101);
         assert_eq!(m.not().bits(), 0b1010);
+        for bits in 0..16 {
+            assert_eq!(avx2.mask(bits).bits(), bits);
+        }
+        assert_eq!(avx2.equal_u64([7, 8, 7, u64::MAX], 7).bits(), 0b0101);
+        assert_eq!(avx2.equal_u64([7, 8, 7, u64::MAX], u64::MAX).bits(), 0b1000);
         assert_eq!(bits(F4::select(m, a, b))[1], 0.0f64.to_bits());
         assert_eq!(F4::select(m, a, b).to_array()[3], -2.0);
     }
