@@ -19,7 +19,7 @@
 //! ```python
 //! import json, struct, numpy as np
 //! b = open("000000.trace", "rb").read()
-//! assert b[:8] == b"PIHTRACE" and struct.unpack_from("<I", b, 8)[0] == 1
+//! assert b[:8] == b"PIHTRACE" and struct.unpack_from("<I", b, 8)[0] == 2
 //! (L,) = struct.unpack_from("<I", b, 12); header = json.loads(b[16:16 + L])
 //! (R,) = struct.unpack_from("<Q", b, 16 + L)
 //! rows = np.frombuffer(b, "<f4", R * 6, 24 + L).reshape(R, 6)
