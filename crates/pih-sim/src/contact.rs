@@ -621,7 +621,7 @@ impl ContactModel {
                 energy: F4::select(pressed, k * 0.5 * depth * depth, zero),
             };
             let live = touch & ((1 << chunk.len()) - 1);
-            let lanes = Terms { r, n, vi, law };
+            let terms = Terms { r, n, vi, law };
             add_lanes::<ENERGY>(
                 sums,
                 &mut self.sticks,
@@ -629,7 +629,7 @@ impl ContactModel {
                 live,
                 step,
                 friction,
-                &lanes,
+                &terms,
                 h_prev,
             );
         }
@@ -736,7 +736,7 @@ impl ContactModel {
                 energy: q * 0.4 * depth,
             };
             let sticks = index.map(|i| offset + i);
-            let lanes = Terms { r, n, vi, law };
+            let terms = Terms { r, n, vi, law };
             add_lanes::<ENERGY>(
                 sums,
                 &mut self.sticks,
@@ -744,7 +744,7 @@ impl ContactModel {
                 touch,
                 step,
                 friction,
-                &lanes,
+                &terms,
                 h_prev,
             );
         }
