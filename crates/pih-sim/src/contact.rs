@@ -1036,11 +1036,12 @@ fn add_lanes<const ENERGY: bool>(
     let on = avx2.mask(live);
     // The lanes left out carry zero normals and laws, so every term they bring is zero (their
     // normals may be NaN where the query found no face).
-    let n = V4 {
-        x: F4::select(on, n.x, zero),
-        y: F4::select(on, n.y, zero),
-        z: F4::select(on, n.z, zero),
+    let none = V4 {
+        x: zero,
+        y: zero,
+        z: zero,
     };
+    let n = V4::select(on, n, &none);
     let kept = on.and(law.f_lin.gt(zero).or(law.f_n.equals(zero)));
     let f_n = F4::select(kept, law.f_n.max(zero), zero);
     let f_lin = F4::select(kept, law.f_lin, zero);
@@ -1050,23 +1051,20 @@ fn add_lanes<const ENERGY: bool>(
     let last = stick.map(|i| sticks[i].last_contact);
     let carried = on.and(avx2.equal_u64(last, step - 1));
     let anchor = |c: fn(&Vector3<f64>) -> f64| avx2.lanes(stick.map(|i| c(&sticks[i].anchor)));
+    let moved = vi.scale(avx2.splat(h_prev));
+    let carried_u = V4 {
+        x: anchor(|a| a.x) + moved.x,
+        y: anchor(|a| a.y) + moved.y,
+        z: anchor(|a| a.z) + moved.z,
+    };
+    let u = V4::select(carried, &carried_u, &none);
+    let normal_part = n.scale(n.dot(&u));
     let u = V4 {
-        x: F4::select(carried, anchor(|a| a.x) + vi.x * h_prev, zero),
-        y: F4::select(carried, anchor(|a| a.y) + vi.y * h_prev, zero),
-        z: F4::select(carried, anchor(|a| a.z) + vi.z * h_prev, zero),
+        x: u.x - normal_part.x,
+        y: u.y - normal_part.y,
+        z: u.z - normal_part.z,
     };
-    let along = n.dot(&u);
-    let u = V4 {
-        x: u.x - n.x * along,
-        y: u.y - n.y * along,
-        z: u.z - n.z * along,
-    };
-    let stiff = -k_t;
-    let f_t = V4 {
-        x: stiff * u.x,
-        y: stiff * u.y,
-        z: stiff * u.z,
-    };
+    let f_t = u.scale(-k_t);
     let limit = f_n * friction;
     let squared = f_t.dot(&f_t);
     let sliding = k_t.gt(zero).and(squared.le(limit * limit)).not();
@@ -1074,23 +1072,17 @@ fn add_lanes<const ENERGY: bool>(
         let norm = squared.sqrt();
         let scale = limit / norm;
         let moving = norm.gt(zero);
-        let slip = V4 {
-            x: F4::select(moving, f_t.x * scale, zero),
-            y: F4::select(moving, f_t.y * scale, zero),
-            z: F4::select(moving, f_t.z * scale, zero),
-        };
-        let elastic = k_t.gt(zero);
-        let pick = |a: &V4, b: &V4| V4 {
-            x: F4::select(sliding, a.x, b.x),
-            y: F4::select(sliding, a.y, b.y),
-            z: F4::select(sliding, a.z, b.z),
-        };
+        let slip = V4::select(moving, &f_t.scale(scale), &none);
         let give = V4 {
-            x: F4::select(elastic, -slip.x / k_t, zero),
-            y: F4::select(elastic, -slip.y / k_t, zero),
-            z: F4::select(elastic, -slip.z / k_t, zero),
+            x: -slip.x / k_t,
+            y: -slip.y / k_t,
+            z: -slip.z / k_t,
         };
-        (pick(&slip, &f_t), pick(&give, &u))
+        let give = V4::select(k_t.gt(zero), &give, &none);
+        (
+            V4::select(sliding, &slip, &f_t),
+            V4::select(sliding, &give, &u),
+        )
     } else {
         (f_t, u)
     };
@@ -1101,22 +1093,18 @@ fn add_lanes<const ENERGY: bool>(
         s.last_contact = step;
     }
 
+    let pressing = n.scale(f_n);
     let f = V4 {
-        x: n.x * f_n + f_t.x,
-        y: n.y * f_n + f_t.y,
-        z: n.z * f_n + f_t.z,
+        x: pressing.x + f_t.x,
+        y: pressing.y + f_t.y,
+        z: pressing.z + f_t.z,
     };
     let m = r.cross(&f);
     for (acc, term) in sums.wrench.iter_mut().zip([f.x, f.y, f.z, m.x, m.y, m.z]) {
         *acc = *acc + term;
     }
     if f_lin.equals(f_n).not().any() {
-        let pull = f_lin - f_n;
-        let fl = V4 {
-            x: n.x * pull,
-            y: n.y * pull,
-            z: n.z * pull,
-        };
+        let fl = n.scale(f_lin - f_n);
         let ml = r.cross(&fl);
         for (acc, term) in sums
             .speculative

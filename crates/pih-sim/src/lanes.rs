@@ -292,6 +292,26 @@ impl V4 {
         self.x * o.x + self.y * o.y + self.z * o.z
     }
 
+    /// Each lane's vector times that lane's `s` (x s, y s, z s).
+    #[inline(always)]
+    pub fn scale(&self, s: F4) -> V4 {
+        V4 {
+            x: self.x * s,
+            y: self.y * s,
+            z: self.z * s,
+        }
+    }
+
+    /// `a`'s vector where `m`, else `b`'s, lane by lane.
+    #[inline(always)]
+    pub fn select(m: B4, a: &V4, b: &V4) -> V4 {
+        V4 {
+            x: F4::select(m, a.x, b.x),
+            y: F4::select(m, a.y, b.y),
+            z: F4::select(m, a.z, b.z),
+        }
+    }
+
     /// Lane l is `a[l]`.
     #[inline(always)]
     pub fn from_lanes(avx2: Avx2, a: &[Vector3<f64>; LANES]) -> V4 {
@@ -350,6 +370,19 @@ mod tests {
         }
         assert_eq!(avx2.equal_u64([7, 8, 7, u64::MAX], 7).bits(), 0b0101);
         assert_eq!(avx2.equal_u64([7, 8, 7, u64::MAX], u64::MAX).bits(), 0b1000);
+        let v = V4 { x: a, y: b, z: -a };
+        let scaled = v.scale(b).to_lanes();
+        let picked = V4::select(m, &v, &v.scale(b)).to_lanes();
+        for l in 0..LANES {
+            let want = Vector3::new(x[l] * y[l], y[l] * y[l], -x[l] * y[l]);
+            assert_eq!(scaled[l].map(f64::to_bits), want.map(f64::to_bits));
+            let pick = if l % 2 == 0 {
+                Vector3::new(x[l], y[l], -x[l])
+            } else {
+                want
+            };
+            assert_eq!(picked[l].map(f64::to_bits), pick.map(f64::to_bits));
+        }
         assert_eq!(bits(F4::select(m, a, b))[1], 0.0f64.to_bits());
         assert_eq!(F4::select(m, a, b).to_array()[3], -2.0);
     }
