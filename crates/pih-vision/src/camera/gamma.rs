@@ -2,6 +2,9 @@
 //! and cheap: a table approximation of the power decides every byte it can decide for certain,
 //! and the exact expression the rest.
 
+#[cfg(target_arch = "x86_64")]
+use pih_sim::lanes::Avx2;
+
 /// `x^(1/2.2)` for x in [2^-60, 1] to within 3e-9, from tables: 2^(−e/2.2) for the binary
 /// exponent −e, and m^(1/2.2) for the mantissa m in [1, 2] at 4096 steps, interpolated linearly
 /// (whose error is at most h²/8 · max |f''| < 2e-9 with h = 2^-12).
@@ -51,7 +54,7 @@ impl Gamma {
 
 /// The 8-bit value of linear intensity `lin` (in [0, 1]) after gamma 2.2 and `noise` (in 8-bit
 /// steps): exactly `(lin.powf(1.0 / 2.2) * 255.0 + noise).round().clamp(0.0, 255.0) as u8`.
-pub(super) fn encode(gamma: &Gamma, lin: f64, noise: f64) -> u8 {
+fn encode(gamma: &Gamma, lin: f64, noise: f64) -> u8 {
     // The table is within 3e-9 of `powf` (itself within an ulp of the true power), 1e-6 once
     // scaled to 255. Rounding depends only on which two half-integers a value lies between, so
     // where the cheap value is more than 1e-3 from a half-integer its byte is the exact one;
@@ -67,6 +70,114 @@ pub(super) fn encode(gamma: &Gamma, lin: f64, noise: f64) -> u8 {
     (lin.powf(1.0 / 2.2) * 255.0 + noise)
         .round()
         .clamp(0.0, 255.0) as u8
+}
+
+/// [`encode`] of each `lin[k]` with `noise[k]` into `out[k]` (the three slices of one length):
+/// four at a time where the processor has AVX2, the tables read by gathers and the exact
+/// expression left to the few values the table cannot decide; the same bytes either way.
+pub(super) fn encode_all(gamma: &Gamma, lin: &[f64], noise: &[f64], out: &mut [u8]) {
+    let n = out.len().min(lin.len()).min(noise.len());
+    let (lin, noise, out) = (&lin[..n], &noise[..n], &mut out[..n]);
+    #[cfg(target_arch = "x86_64")]
+    if let Some(avx2) = Avx2::detect() {
+        // SAFETY: `Avx2::detect` found AVX2.
+        return unsafe { encode_all_avx2(avx2, gamma, lin, noise, out) };
+    }
+    for ((o, &x), &e) in out.iter_mut().zip(lin).zip(noise) {
+        *o = encode(gamma, x, e);
+    }
+}
+
+/// [`encode_all`] compiled for AVX2: [`Gamma::approx`] and [`encode`]'s rounding test, lane by
+/// lane their operations in their order, so each decided byte is the scalar one.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn encode_all_avx2(_: Avx2, gamma: &Gamma, lin: &[f64], noise: &[f64], out: &mut [u8]) {
+    use std::arch::x86_64::{
+        _CMP_GE_OQ, _CMP_LE_OQ, _CMP_LT_OQ, _mm_cvtsi128_si32, _mm_packs_epi32, _mm_packus_epi16,
+        _mm256_add_pd, _mm256_and_pd, _mm256_and_si256, _mm256_andnot_pd, _mm256_castpd_si256,
+        _mm256_castsi256_pd, _mm256_cmp_pd, _mm256_cvtpd_epi32, _mm256_div_pd, _mm256_i64gather_pd,
+        _mm256_loadu_pd, _mm256_max_pd, _mm256_min_pd, _mm256_movemask_pd, _mm256_mul_pd,
+        _mm256_or_si256, _mm256_set1_epi64x, _mm256_set1_pd, _mm256_setzero_pd, _mm256_srli_epi64,
+        _mm256_sub_epi64, _mm256_sub_pd,
+    };
+    const INTERPOLATED: u32 = 52 - GAMMA_BITS;
+    // 2^52 as bits: or-ed into an integer below 2^52 it makes 2^52 plus that integer, exactly.
+    const TWO_52: i64 = 0x4330_0000_0000_0000;
+    let by_exponent = gamma.by_exponent.as_ptr();
+    let by_mantissa = gamma.by_mantissa.as_ptr();
+    let fours = out
+        .chunks_exact_mut(4)
+        .zip(lin.chunks_exact(4).zip(noise.chunks_exact(4)));
+    for (out, (lin, noise)) in fours {
+        // SAFETY (the block): `lin` and `noise` hold four values each; every gathered index is an
+        // exponent in [0, 60] or a mantissa step in [0, 4095] (plus one), or zero in a lane that
+        // the range test refused: all within the tables.
+        let (bytes, decided) = unsafe {
+            let x = _mm256_loadu_pd(lin.as_ptr());
+            let shake = _mm256_loadu_pd(noise.as_ptr());
+            // `approx`'s domain, [2^-60, 1]; NaN fails both comparisons.
+            let inside = _mm256_and_pd(
+                _mm256_cmp_pd::<_CMP_GE_OQ>(x, _mm256_set1_pd(2f64.powi(-60))),
+                _mm256_cmp_pd::<_CMP_LE_OQ>(x, _mm256_set1_pd(1.0)),
+            );
+            let keep = _mm256_castpd_si256(inside);
+            let bits = _mm256_castpd_si256(x);
+            let exponent = _mm256_and_si256(
+                _mm256_sub_epi64(_mm256_set1_epi64x(1023), _mm256_srli_epi64::<52>(bits)),
+                keep,
+            );
+            let frac = _mm256_and_si256(bits, _mm256_set1_epi64x((1 << 52) - 1));
+            let step = _mm256_and_si256(_mm256_srli_epi64::<{ INTERPOLATED as i32 }>(frac), keep);
+            let low = _mm256_and_si256(frac, _mm256_set1_epi64x((1 << INTERPOLATED) - 1));
+            let two_52 = _mm256_set1_pd(f64::from_bits(TWO_52 as u64));
+            let low = _mm256_sub_pd(
+                _mm256_castsi256_pd(_mm256_or_si256(low, _mm256_set1_epi64x(TWO_52))),
+                two_52,
+            );
+            let rest = _mm256_div_pd(low, _mm256_set1_pd((1u64 << INTERPOLATED) as f64));
+            let lo = _mm256_i64gather_pd::<8>(by_mantissa, step);
+            let hi = _mm256_i64gather_pd::<8>(by_mantissa.add(1), step);
+            let scale = _mm256_i64gather_pd::<8>(by_exponent, exponent);
+            let p = _mm256_mul_pd(
+                scale,
+                _mm256_add_pd(lo, _mm256_mul_pd(_mm256_sub_pd(hi, lo), rest)),
+            );
+            let cheap = _mm256_add_pd(_mm256_mul_pd(p, _mm256_set1_pd(255.0)), shake);
+            let rounding = _mm256_set1_pd(ROUNDING);
+            let r = _mm256_sub_pd(_mm256_add_pd(cheap, rounding), rounding);
+            let off = _mm256_andnot_pd(_mm256_set1_pd(-0.0), _mm256_sub_pd(cheap, r));
+            let decided = _mm256_and_pd(
+                inside,
+                _mm256_cmp_pd::<_CMP_LT_OQ>(off, _mm256_set1_pd(0.499)),
+            );
+            // A decided r is a whole number: clamped, its conversion is exact and `as u8`'s.
+            let clamped =
+                _mm256_min_pd(_mm256_max_pd(r, _mm256_setzero_pd()), _mm256_set1_pd(255.0));
+            // Four whole numbers in [0, 255]: the two packs keep them as they are.
+            let words = _mm256_cvtpd_epi32(clamped);
+            let bytes = _mm_packus_epi16(_mm_packs_epi32(words, words), words);
+            (
+                (_mm_cvtsi128_si32(bytes) as u32).to_le_bytes(),
+                _mm256_movemask_pd(decided),
+            )
+        };
+        if decided == 0b1111 {
+            out.copy_from_slice(&bytes);
+        } else {
+            for l in 0..4 {
+                out[l] = if decided & (1 << l) != 0 {
+                    bytes[l]
+                } else {
+                    encode(gamma, lin[l], noise[l])
+                };
+            }
+        }
+    }
+    let full = out.len() / 4 * 4;
+    for k in full..out.len() {
+        out[k] = encode(gamma, lin[k], noise[k]);
+    }
 }
 
 /// 1.5 · 2^52. Added to an |x| < 2^51, it leaves in the sum (whose ulp is 1) x rounded to the
@@ -121,6 +232,62 @@ mod tests {
             assert_eq!(near_integer(x), x, "{x}");
         }
         assert!(near_integer(f64::NAN).is_nan());
+    }
+
+    /// Four at a time gives [`encode`]'s bytes, inside the table's domain and outside it (zero,
+    /// negative, above one, NaN), at rounding boundaries, and for lengths that leave a tail.
+    #[test]
+    fn encode_all_gives_encodes_bytes() {
+        let mut rng = ChaCha8Rng::seed_from_u64(12);
+        let gamma = Gamma::new();
+        let odd = [
+            0.0,
+            -0.0,
+            1.0,
+            -1e-3,
+            1.0 + 1e-15,
+            2.0,
+            f64::NAN,
+            f64::INFINITY,
+            2f64.powi(-60),
+            2f64.powi(-61),
+            1e-300,
+        ];
+        for round in 0..400 {
+            let n = 1000 + round % 7;
+            let lin: Vec<f64> = (0..n)
+                .map(|i| match i % 5 {
+                    0 => odd[rng.random_range(0..odd.len())],
+                    1 => rng.random_range(0.0..1e-3),
+                    _ => rng.random_range(0.0..=1.0),
+                })
+                .collect();
+            let noise: Vec<f64> = lin
+                .iter()
+                .enumerate()
+                .map(|(i, &x)| match i % 3 {
+                    0 => {
+                        let k = f64::from(rng.random_range(-2..258i32)) + 0.5;
+                        let hair =
+                            [0.0, 1e-12, -1e-12, 1e-4, -1e-4, 1.1e-3][rng.random_range(0..6)];
+                        k - x.clamp(0.0, 1.0).powf(1.0 / 2.2) * 255.0 + hair
+                    }
+                    1 if round % 50 == 0 => f64::NAN,
+                    _ => rng.random_range(-6.0..6.0),
+                })
+                .collect();
+            let mut all = vec![0u8; n];
+            encode_all(&gamma, &lin, &noise, &mut all);
+            for i in 0..n {
+                assert_eq!(
+                    all[i],
+                    encode(&gamma, lin[i], noise[i]),
+                    "{} {}",
+                    lin[i],
+                    noise[i]
+                );
+            }
+        }
     }
 
     #[test]

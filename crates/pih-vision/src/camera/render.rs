@@ -20,7 +20,7 @@ use rand::Rng;
 use rand_distr::{Bernoulli, Distribution, StandardNormal};
 use rayon::prelude::*;
 
-use super::gamma::{Gamma, encode};
+use super::gamma::{Gamma, encode_all};
 use super::optics::Camera;
 #[cfg(target_arch = "x86_64")]
 use super::raycast::unit;
@@ -39,6 +39,9 @@ struct Raw {
     id: u32,
     cavity: bool,
 }
+
+/// Pixels whose colour noise is drawn before their bytes are encoded.
+const BLOCK: usize = 256;
 
 /// Subsample offsets of an edge pixel (3×3, box filter).
 const SUBSAMPLES: [f64; 3] = [-1.0 / 3.0, 0.0, 1.0 / 3.0];
@@ -299,27 +302,84 @@ fn powi_lanes(x: F4, n: i32) -> F4 {
 
 /// Which pixels sit on an edge: a 4-neighbour shows another surface or a clearly different
 /// radiance. The test of a pair of neighbours is symmetric (bit for bit: a − b = −(b − a) and
-/// a + b = b + a), so each pair is tested once and marks both.
+/// a + b = b + a), so each pair is tested once and marks both. Each test runs over a whole row
+/// (the pairs along it, then the pairs down to the next), which the compiler can do several
+/// pixels at a time.
 fn edges(raw: &[Raw], w: usize, h: usize) -> Vec<bool> {
     let lum: Vec<f32> = raw.iter().map(|q| q.rgb[0] + q.rgb[1] + q.rgb[2]).collect();
-    let differs = |i: usize, j: usize| {
-        raw[j].id != raw[i].id || (lum[j] - lum[i]).abs() > 0.03 * (lum[j] + lum[i]).max(0.05)
+    let id: Vec<u32> = raw.iter().map(|q| q.id).collect();
+    // Pixel a against the pixel b after it (to its right or below it).
+    let differs = |(ia, la): (&u32, &f32), (ib, lb): (&u32, &f32)| {
+        (ib != ia) | ((lb - la).abs() > 0.03 * (lb + la).max(0.05))
     };
     let mut edge = vec![false; w * h];
+    let mut along = vec![false; w.saturating_sub(1)];
     for v in 0..h {
-        for u in 0..w {
-            let i = v * w + u;
-            if u + 1 < w && differs(i, i + 1) {
-                edge[i] = true;
-                edge[i + 1] = true;
+        let row = v * w..(v + 1) * w;
+        let (id_row, lum_row) = (&id[row.clone()], &lum[row.clone()]);
+        let pixels = || id_row.iter().zip(lum_row);
+        for (d, (a, b)) in along.iter_mut().zip(pixels().zip(pixels().skip(1))) {
+            *d = differs(a, b);
+        }
+        let (this, below) = edge[v * w..].split_at_mut(w);
+        if let (Some(first), Some(last)) = (along.first(), along.last()) {
+            this[0] |= first;
+            this[w - 1] |= last;
+            for (e, (left, right)) in this[1..w - 1].iter_mut().zip(along.iter().zip(&along[1..])) {
+                *e |= left | right;
             }
-            if v + 1 < h && differs(i, i + w) {
-                edge[i] = true;
-                edge[i + w] = true;
+        }
+        if v + 1 < h {
+            let next = (v + 1) * w..(v + 2) * w;
+            let lower = id[next.clone()].iter().zip(&lum[next]);
+            for ((up, down), (a, b)) in this
+                .iter_mut()
+                .zip(below.iter_mut())
+                .zip(pixels().zip(lower))
+            {
+                let d = differs(a, b);
+                *up |= d;
+                *down |= d;
             }
         }
     }
     edge
+}
+
+/// Which pixels of the clean depth map sit at a depth discontinuity: they have a depth, and a
+/// 4-neighbour has none or one more than `jump` (m) away. Row by row, as [`edges`].
+fn depth_jumps(clean: &[f32], w: usize, h: usize, jump: f32) -> Vec<bool> {
+    // From depth z, does the neighbour's depth a count as far?
+    let far = |z: &f32, a: &f32| (*a <= 0.0) | ((a - z).abs() > jump);
+    let mut out = vec![false; w * h];
+    for (v, (o, row)) in out
+        .chunks_exact_mut(w)
+        .zip(clean.chunks_exact(w))
+        .enumerate()
+    {
+        for (o, (z, right)) in o.iter_mut().zip(row.iter().zip(&row[1..])) {
+            *o |= far(z, right);
+        }
+        for (o, (z, left)) in o.iter_mut().skip(1).zip(row[1..].iter().zip(row)) {
+            *o |= far(z, left);
+        }
+        if v + 1 < h {
+            let below = &clean[(v + 1) * w..(v + 2) * w];
+            for (o, (z, b)) in o.iter_mut().zip(row.iter().zip(below)) {
+                *o |= far(z, b);
+            }
+        }
+        if v > 0 {
+            let above = &clean[(v - 1) * w..v * w];
+            for (o, (z, a)) in o.iter_mut().zip(row.iter().zip(above)) {
+                *o |= far(z, a);
+            }
+        }
+        for (o, z) in o.iter_mut().zip(row) {
+            *o &= *z > 0.0;
+        }
+    }
+    out
 }
 
 /// Renders `scene` as `camera` sees it, with the camera's noise drawn from `rng`.
@@ -379,12 +439,20 @@ fn render_with<R: Rng + ?Sized>(camera: &Camera, scene: &Scene, rng: &mut R, wid
     let exposure = (0.3 / mean.max(1e-6)).clamp(0.2, 20.0);
     let mut color = RgbImage::new(k.width, k.height);
     let gamma = Gamma::new();
-    for (px, out) in raw.iter().zip(color.data.chunks_exact_mut(3)) {
-        for (c, o) in out.iter_mut().enumerate() {
-            let lin = (f64::from(px.rgb[c]) * exposure).clamp(0.0, 1.0);
-            let n: f64 = StandardNormal.sample(rng);
-            *o = encode(&gamma, lin, n * noise.color_noise);
+    // The draws in pixel order, a block of pixels at a time; then the block's bytes, four at a
+    // time where the processor allows.
+    let (mut lin, mut shake) = ([0.0; 3 * BLOCK], [0.0; 3 * BLOCK]);
+    for (pixels, out) in raw.chunks(BLOCK).zip(color.data.chunks_mut(3 * BLOCK)) {
+        let values = lin.chunks_exact_mut(3).zip(shake.chunks_exact_mut(3));
+        for (px, (lin, shake)) in pixels.iter().zip(values) {
+            for c in 0..3 {
+                lin[c] = (f64::from(px.rgb[c]) * exposure).clamp(0.0, 1.0);
+                let n: f64 = StandardNormal.sample(rng);
+                shake[c] = n * noise.color_noise;
+            }
         }
+        let m = out.len();
+        encode_all(&gamma, &lin[..m], &shake[..m], out);
     }
 
     // Depth: discontinuities on the clean map, then noise and dropouts in pixel order. The
@@ -398,40 +466,23 @@ fn render_with<R: Rng + ?Sized>(camera: &Camera, scene: &Scene, rng: &mut R, wid
     let (drop_anywhere, drop_in_cavity) =
         (dropout(noise.random_dropout), dropout(noise.cavity_dropout));
     let clean: Vec<f32> = raw.iter().map(|p| p.depth).collect();
-    let jump = noise.edge_jump_m as f32;
-    let mut depth = clean.clone();
-    for v in 0..h {
-        for u in 0..w {
-            let i = v * w + u;
-            let z = clean[i];
-            let far = |j: usize| clean[j] <= 0.0 || (clean[j] - z).abs() > jump;
-            let edge = z > 0.0
-                && ((u + 1 < w && far(i + 1))
-                    || (u > 0 && far(i - 1))
-                    || (v + 1 < h && far(i + w))
-                    || (v > 0 && far(i - w)));
-            let gray = {
-                let c = &color.data[i * 3..i * 3 + 3];
-                0.299 * f64::from(c[0]) + 0.587 * f64::from(c[1]) + 0.114 * f64::from(c[2])
-            };
-            let n: f64 = StandardNormal.sample(rng);
-            let drop_edge = edge && drop_at_edge.sample(rng);
-            let drop_dark = gray < 30.0 && drop_if_dark.sample(rng);
-            let drop_any = drop_anywhere.sample(rng);
-            let drop_cavity = raw[i].cavity && drop_in_cavity.sample(rng);
-            let zf = f64::from(z);
-            if z <= 0.0
-                || drop_edge
-                || drop_dark
-                || drop_any
-                || drop_cavity
-                || zf < noise.min_depth_m
-                || zf > noise.max_depth_m
-            {
-                depth[i] = 0.0;
-            } else {
-                depth[i] = (zf + n * noise.sigma(zf)) as f32;
-            }
+    let jumps = depth_jumps(&clean, w, h, noise.edge_jump_m as f32);
+    let dark: Vec<bool> = color
+        .data
+        .chunks_exact(3)
+        .map(|c| 0.299 * f64::from(c[0]) + 0.587 * f64::from(c[1]) + 0.114 * f64::from(c[2]) < 30.0)
+        .collect();
+    let mut depth = vec![0.0f32; w * h];
+    for (i, (out, &z)) in depth.iter_mut().zip(&clean).enumerate() {
+        let n: f64 = StandardNormal.sample(rng);
+        let drop_edge = jumps[i] && drop_at_edge.sample(rng);
+        let drop_dark = dark[i] && drop_if_dark.sample(rng);
+        let drop_any = drop_anywhere.sample(rng);
+        let drop_cavity = raw[i].cavity && drop_in_cavity.sample(rng);
+        let zf = f64::from(z);
+        let dropped = drop_edge || drop_dark || drop_any || drop_cavity;
+        if !(z <= 0.0 || dropped || zf < noise.min_depth_m || zf > noise.max_depth_m) {
+            *out = (zf + n * noise.sigma(zf)) as f32;
         }
     }
     Frame {
@@ -449,6 +500,63 @@ mod tests {
     use super::*;
     use crate::camera::CameraParams;
     use crate::camera::scene::SceneParams;
+
+    /// The row-wise edge and depth-jump maps are their definitions, pixel by pixel, on images
+    /// of many sizes (one pixel wide or high included) with ties, steps and missing depths.
+    #[test]
+    fn edges_and_depth_jumps_follow_their_definitions() {
+        use rand::RngExt;
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let jump = 0.01f32;
+        for (w, h) in [(1, 1), (1, 9), (9, 1), (2, 2), (37, 23), (64, 5)] {
+            for _ in 0..10 {
+                let raw: Vec<Raw> = (0..w * h)
+                    .map(|_| Raw {
+                        rgb: std::array::from_fn(|_| {
+                            [0.0, 0.01, 0.2, 0.203][rng.random_range(0..4)]
+                        }),
+                        depth: [0.0, -0.1, 0.5, 0.5 + jump, 0.52, f32::NAN][rng.random_range(0..6)],
+                        id: rng.random_range(0..3),
+                        cavity: false,
+                    })
+                    .collect();
+                let neighbours = |i: usize| {
+                    let (u, v) = (i % w, i / w);
+                    [
+                        (u + 1 < w).then(|| i + 1),
+                        (u > 0).then(|| i - 1),
+                        (v + 1 < h).then(|| i + w),
+                        (v > 0).then(|| i - w),
+                    ]
+                    .into_iter()
+                    .flatten()
+                };
+                let lum = |i: usize| raw[i].rgb[0] + raw[i].rgb[1] + raw[i].rgb[2];
+                let differs = |i: usize, j: usize| {
+                    let (i, j) = (i.min(j), i.max(j));
+                    raw[j].id != raw[i].id
+                        || (lum(j) - lum(i)).abs() > 0.03 * (lum(j) + lum(i)).max(0.05)
+                };
+                let edge = edges(&raw, w, h);
+                let clean: Vec<f32> = raw.iter().map(|p| p.depth).collect();
+                let jumps = depth_jumps(&clean, w, h, jump);
+                for i in 0..w * h {
+                    assert_eq!(
+                        edge[i],
+                        neighbours(i).any(|j| differs(i, j)),
+                        "edge {i} of {w}x{h}"
+                    );
+                    let z = clean[i];
+                    let far = |j: usize| clean[j] <= 0.0 || (clean[j] - z).abs() > jump;
+                    assert_eq!(
+                        jumps[i],
+                        z > 0.0 && neighbours(i).any(far),
+                        "jump {i} of {w}x{h}"
+                    );
+                }
+            }
+        }
+    }
 
     /// The table's pixels four at a time give the frame of one at a time, byte for byte and bit
     /// for bit, in plain and cluttered scenes; and most of a frame does go four at a time.

@@ -92,15 +92,16 @@ pub fn encode_depth_png(depth_m: &[f32], width: u32, height: u32) -> Result<Vec<
             depth_m.len()
         )));
     }
-    let mut data = Vec::with_capacity(depth_m.len() * 2);
-    for &d in depth_m {
+    // Written in place rather than pushed, so that the conversion runs several pixels at a time.
+    let mut data = vec![0u8; depth_m.len() * 2];
+    for (out, &d) in data.chunks_exact_mut(2).zip(depth_m) {
         let mm = f64::from(d) / DEPTH_UNIT_M;
         let v = if d.is_finite() && d > 0.0 && mm < 65535.5 {
             round_millimetres(mm)
         } else {
             0
         };
-        data.extend_from_slice(&v.to_be_bytes());
+        out.copy_from_slice(&v.to_be_bytes());
     }
     let mut out = Vec::new();
     {
