@@ -34,10 +34,18 @@ use pih_sim::lanes::{Avx2, F4, V4};
 /// the surface hit, and whether the point lies deep in a cavity.
 #[derive(Debug, Clone, Copy, Default)]
 struct Raw {
-    rgb: [f32; 3],
+    /// R, G, B as cast: an edge pixel's supersampling takes it for its centre subsample.
+    radiance: [f64; 3],
     depth: f32,
     id: u32,
     cavity: bool,
+}
+
+impl Raw {
+    /// The radiance the rest of the pipeline works with, in single precision.
+    fn rgb(&self) -> [f32; 3] {
+        self.radiance.map(|c| c as f32)
+    }
 }
 
 /// Pixels whose colour noise is drawn before their bytes are encoded.
@@ -133,7 +141,7 @@ fn trace_pixel(
         None => (0.0, u32::MAX, false),
     };
     Raw {
-        rgb: rgb.map(|c| c as f32),
+        radiance: rgb,
         depth,
         id,
         cavity,
@@ -269,7 +277,7 @@ fn table_pixels(
         .z
         .to_array();
     Some(std::array::from_fn(|l| Raw {
-        rgb: [rgb[0][l] as f32, rgb[1][l] as f32, rgb[2][l] as f32],
+        radiance: [rgb[0][l], rgb[1][l], rgb[2][l]],
         depth: if seen & (1 << l) != 0 {
             z[l] as f32
         } else {
@@ -306,7 +314,13 @@ fn powi_lanes(x: F4, n: i32) -> F4 {
 /// (the pairs along it, then the pairs down to the next), which the compiler can do several
 /// pixels at a time.
 fn edges(raw: &[Raw], w: usize, h: usize) -> Vec<bool> {
-    let lum: Vec<f32> = raw.iter().map(|q| q.rgb[0] + q.rgb[1] + q.rgb[2]).collect();
+    let lum: Vec<f32> = raw
+        .iter()
+        .map(|q| {
+            let c = q.rgb();
+            c[0] + c[1] + c[2]
+        })
+        .collect();
     let id: Vec<u32> = raw.iter().map(|q| q.id).collect();
     // Pixel a against the pixel b after it (to its right or below it).
     let differs = |(ia, la): (&u32, &f32), (ib, lb): (&u32, &f32)| {
@@ -407,7 +421,8 @@ fn render_with<R: Rng + ?Sized>(camera: &Camera, scene: &Scene, rng: &mut R, wid
         .enumerate()
         .for_each(|(v, row)| trace_row(camera, scene, v, row, &partner, d_ref, wide));
     // Edge pixels (other surface or contrast beside them) average 3×3 rays instead of one, in
-    // place: a subsample casts its own ray and reads no other pixel.
+    // place: a subsample casts its own ray and reads no other pixel; the centre one's ray is the
+    // pixel's own, already cast.
     let edge = edges(&raw, w, h);
     raw.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
         let marks = &edge[v * w..(v + 1) * w];
@@ -420,20 +435,27 @@ fn render_with<R: Rng + ?Sized>(camera: &Camera, scene: &Scene, rng: &mut R, wid
             let mut acc = [0.0f64; 3];
             for dv in SUBSAMPLES {
                 for du in SUBSAMPLES {
-                    let (c, _) = radiance(camera, scene, u as f64 + du, v as f64 + dv, d_ref);
+                    let c = if du == 0.0 && dv == 0.0 {
+                        px.radiance
+                    } else {
+                        radiance(camera, scene, u as f64 + du, v as f64 + dv, d_ref).0
+                    };
                     for k in 0..3 {
                         acc[k] += c[k] / 9.0;
                     }
                 }
             }
-            px.rgb = acc.map(|c| c as f32);
+            px.radiance = acc;
         }
     });
 
     // Auto-exposure: the mean luminance maps to about 0.3 before gamma.
     let mean: f64 = raw
         .iter()
-        .map(|p| f64::from(0.299 * p.rgb[0] + 0.587 * p.rgb[1] + 0.114 * p.rgb[2]))
+        .map(|p| {
+            let c = p.rgb();
+            f64::from(0.299 * c[0] + 0.587 * c[1] + 0.114 * c[2])
+        })
         .sum::<f64>()
         / (w * h) as f64;
     let exposure = (0.3 / mean.max(1e-6)).clamp(0.2, 20.0);
@@ -445,8 +467,9 @@ fn render_with<R: Rng + ?Sized>(camera: &Camera, scene: &Scene, rng: &mut R, wid
     for (pixels, out) in raw.chunks(BLOCK).zip(color.data.chunks_mut(3 * BLOCK)) {
         let values = lin.chunks_exact_mut(3).zip(shake.chunks_exact_mut(3));
         for (px, (lin, shake)) in pixels.iter().zip(values) {
+            let rgb = px.rgb();
             for c in 0..3 {
-                lin[c] = (f64::from(px.rgb[c]) * exposure).clamp(0.0, 1.0);
+                lin[c] = (f64::from(rgb[c]) * exposure).clamp(0.0, 1.0);
                 let n: f64 = StandardNormal.sample(rng);
                 shake[c] = n * noise.color_noise;
             }
@@ -512,7 +535,7 @@ mod tests {
             for _ in 0..10 {
                 let raw: Vec<Raw> = (0..w * h)
                     .map(|_| Raw {
-                        rgb: std::array::from_fn(|_| {
+                        radiance: std::array::from_fn(|_| {
                             [0.0, 0.01, 0.2, 0.203][rng.random_range(0..4)]
                         }),
                         depth: [0.0, -0.1, 0.5, 0.5 + jump, 0.52, f32::NAN][rng.random_range(0..6)],
@@ -531,7 +554,10 @@ mod tests {
                     .into_iter()
                     .flatten()
                 };
-                let lum = |i: usize| raw[i].rgb[0] + raw[i].rgb[1] + raw[i].rgb[2];
+                let lum = |i: usize| {
+                    let c = raw[i].rgb();
+                    c[0] + c[1] + c[2]
+                };
                 let differs = |i: usize, j: usize| {
                     let (i, j) = (i.min(j), i.max(j));
                     raw[j].id != raw[i].id
