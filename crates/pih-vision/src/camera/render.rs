@@ -34,7 +34,8 @@ use pih_sim::lanes::{Avx2, F4, V4};
 /// the surface hit, and whether the point lies deep in a cavity.
 #[derive(Debug, Clone, Copy, Default)]
 struct Raw {
-    /// R, G, B as cast: an edge pixel's supersampling takes it for its centre subsample.
+    /// R, G, B along the pixel's own ray, which an edge pixel's supersampling takes for its
+    /// centre subsample and then replaces with the 3×3 mean.
     radiance: [f64; 3],
     depth: f32,
     id: u32,
