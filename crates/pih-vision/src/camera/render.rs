@@ -2,13 +2,15 @@
 //! registered depth image, with a stereo camera's noise and dropouts.
 //!
 //! Colour: one ray per pixel, and 3×3 rays where a pixel's neighbours show another surface or
-//! another brightness (so edges fall between pixels as they do on a real sensor), each shaded with a point light (Lambert and Blinn-Phong, with a
-//! shadow ray) and an ambient term scaled by the share of the sky a point sees (dark inside
-//! holes); then auto-exposure, gamma 2.2, noise and 8-bit quantisation.
+//! another brightness (so edges fall between pixels as they do on a real sensor), each shaded
+//! with a point light (Lambert and Blinn-Phong, with a shadow ray) and an ambient term scaled by
+//! the share of the sky a point sees (dark inside holes); then auto-exposure, gamma 2.2, noise
+//! and 8-bit quantisation.
 //!
-//! Where the processor has AVX2, four neighbouring pixels that see only the table, with nothing
-//! between their points and the light or the stereo partner, are cast and shaded together in
-//! AVX registers, lane by lane the operations of one pixel: the same frame, byte for byte.
+//! Where the processor has AVX2, four neighbouring pixels that see only the table (or only the
+//! fixture's top), with nothing between their points and the light or the stereo partner, are
+//! cast and shaded together in AVX registers, lane by lane the operations of one pixel: the same
+//! frame, byte for byte.
 //!
 //! Depth: the ray through the pixel's centre. A point that the stereo partner camera (one
 //! baseline to the right) cannot see has no depth (inside holes, beside tall objects), as have,
@@ -150,7 +152,8 @@ fn trace_pixel(
 }
 
 /// One row `v` of primary rays: four pixels at a time where the processor has AVX2 and the four
-/// see only the table in full light, one at a time elsewhere. Either way the same bits.
+/// see only one flat face (the table, or the fixture's top) in full light, one at a time
+/// elsewhere. Either way the same bits.
 fn trace_row(
     camera: &Camera,
     scene: &PreparedScene,
@@ -172,7 +175,7 @@ fn trace_row(
     }
 }
 
-/// [`trace_row`] compiled for AVX2, with the table's pixels four at a time.
+/// [`trace_row`] compiled for AVX2, with the pixels of flat faces four at a time.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn trace_row_avx2(
@@ -187,7 +190,7 @@ fn trace_row_avx2(
     for (c, pixels) in row.chunks_mut(4).enumerate() {
         let u: [f64; 4] = std::array::from_fn(|l| (4 * c + l) as f64);
         let four = match pixels.len() {
-            4 => table_pixels(avx2, camera, scene, u, v as f64, partner, d_ref),
+            4 => flat_pixels(avx2, camera, scene, u, v as f64, partner, d_ref),
             _ => None,
         };
         match four {
@@ -201,13 +204,14 @@ fn trace_row_avx2(
     }
 }
 
-/// [`trace_pixel`] of four pixels (u[l], v) that see the table and nothing else, with nothing
-/// between their points and the light or the stereo partner, lane by lane its operations in its
-/// order (the table's normal is +z); `None` for any other four, which take the scalar path.
+/// [`trace_pixel`] of four pixels (u[l], v) that see one flat face (the table, or the fixture's
+/// top) and nothing else, with nothing between their points and the light or the stereo partner,
+/// lane by lane its operations in its order (the face's normal is +z); `None` for any other four,
+/// which take the scalar path.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[inline]
-fn table_pixels(
+fn flat_pixels(
     avx2: Avx2,
     camera: &Camera,
     scene: &PreparedScene,
@@ -217,19 +221,14 @@ fn table_pixels(
     d_ref: f64,
 ) -> Option<[Raw; 4]> {
     let s = scene.scene();
-    let shininess = s.table.material.shininess;
-    // `power`'s squarings, else libm's `powf` (the scalar path).
-    let whole = shininess as i32;
-    if f64::from(whole) != shininess || !(0..=64).contains(&whole) {
-        return None;
-    }
-    let hit = scene.table_lanes(avx2, u, v, 100.0)?;
+    let hit = scene.flat_lanes(avx2, u, v, 100.0)?;
+    let material = hit.material;
     let p = &hit.p;
-    if !scene.table_segments_clear(p) {
+    if !scene.flat_segments_clear(p) {
         return None;
     }
     let (zero, one) = (avx2.splat(0.0), avx2.splat(1.0));
-    // n · a for the table's normal n = (0, 0, 1), as the scalar dot product sums it.
+    // n · a for the face's normal n = (0, 0, 1), as the scalar dot product sums it.
     let up = |a: &V4| zero * a.x + zero * a.y + one * a.z;
     let to = |q: [f64; 3]| V4 {
         x: avx2.splat(q[0]) - p.x,
@@ -258,11 +257,11 @@ fn table_pixels(
     // f64::max(x, 0): 0 for a negative or NaN x.
     let facing = up(&half);
     let facing = F4::select(facing.ge(zero), facing, zero);
-    let highlight = powi_lanes(facing, whole) * s.table.material.specular;
+    let highlight = power_lanes(facing, material.shininess) * material.specular;
     let lit = cos.gt(zero);
     let direct = F4::select(lit, cos * falloff, zero);
     let spec = F4::select(lit, highlight * falloff, zero);
-    // The table's hits see the whole sky.
+    // A flat face's hits see the whole sky.
     let k = avx2.splat(light.ambient * 1.0) + direct * (1.0 - light.ambient);
     let rgb: [[f64; 4]; 3] =
         std::array::from_fn(|c| ((hit.albedo[c] * k + spec) * light.color[c]).to_array());
@@ -284,9 +283,22 @@ fn table_pixels(
         } else {
             0.0
         },
-        id: 0,
+        id: hit.id,
         cavity: false,
     }))
+}
+
+/// [`power`] lane by lane: the squarings in the lanes, libm's `powf` one lane at a time.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+fn power_lanes(x: F4, e: f64) -> F4 {
+    let whole = e as i32;
+    if f64::from(whole) == e && (0..=64).contains(&whole) {
+        powi_lanes(x, whole)
+    } else {
+        x.avx2().lanes(x.to_array().map(|x| x.powf(e)))
+    }
 }
 
 /// `x.powi(n)` lane by lane, as the compiler's runtime library computes it (squarings, the odd
@@ -405,7 +417,7 @@ pub fn render<R: Rng + ?Sized>(camera: &Camera, scene: &Scene, rng: &mut R) -> F
     render_with(camera, scene, rng, true)
 }
 
-/// [`render`], with the table's pixels four at a time where `wide` (and the processor has AVX2),
+/// [`render`], with the flat faces' pixels four at a time where `wide` (and the processor has AVX2),
 /// else one at a time: the same frame either way.
 fn render_with<R: Rng + ?Sized>(camera: &Camera, scene: &Scene, rng: &mut R, wide: bool) -> Frame {
     let k = *camera.intrinsics();
@@ -585,10 +597,11 @@ mod tests {
         }
     }
 
-    /// The table's pixels four at a time give the frame of one at a time, byte for byte and bit
-    /// for bit, in plain and cluttered scenes; and most of a frame does go four at a time.
+    /// The flat faces' pixels four at a time give the frame of one at a time, byte for byte and
+    /// bit for bit, in plain and cluttered scenes; each group of four gives the four pixels' own
+    /// values, on the table and on the fixture's top; and most of a frame does go four at a time.
     #[test]
-    fn the_wide_table_pixels_give_the_same_frames() {
+    fn the_wide_flat_pixels_give_the_same_frames() {
         let camera = CameraParams::default().camera().unwrap();
         let mut scenes = ChaCha8Rng::seed_from_u64(21);
         for params in [SceneParams::default(), SceneParams::hard()] {
@@ -613,18 +626,36 @@ mod tests {
                 + camera.rotation() * Vector3::new(noise.baseline_m, 0.0, 0.0);
             let prepared = PreparedScene::new(&scene, &camera, partner);
             let d_ref = scene.light.position_m[2].max(1e-3);
-            let (mut wide, mut groups) = (0, 0);
+            let (mut wide, mut groups, mut tops) = (0, 0, 0);
             for v in (0..k.height).step_by(7) {
                 for u0 in (0..k.width - 3).step_by(4) {
-                    let u = std::array::from_fn(|l| f64::from(u0) + l as f64);
+                    // Off the pixel centres too, as the edge subsamples are.
+                    let shift = f64::from(v % 3) / 3.0;
+                    let u = std::array::from_fn(|l| f64::from(u0) + l as f64 + shift);
+                    let v = f64::from(v) - shift;
                     // SAFETY: `Avx2::detect` found AVX2.
-                    let four = unsafe {
-                        table_pixels(avx2, &camera, &prepared, u, f64::from(v), &partner, d_ref)
-                    };
-                    wide += usize::from(four.is_some());
+                    let four =
+                        unsafe { flat_pixels(avx2, &camera, &prepared, u, v, &partner, d_ref) };
                     groups += 1;
+                    let Some(four) = four else { continue };
+                    wide += 1;
+                    tops += usize::from(four[0].id == 1);
+                    for (px, &u) in four.iter().zip(&u) {
+                        let one = trace_pixel(&camera, &prepared, u, v, &partner, d_ref);
+                        let key = |r: &Raw| {
+                            (
+                                r.radiance.map(f64::to_bits),
+                                r.depth.to_bits(),
+                                r.id,
+                                r.cavity,
+                            )
+                        };
+                        assert_eq!(key(px), key(&one), "({u}, {v})");
+                    }
                 }
             }
+            // The fixture's top fills about a twentieth of the image.
+            assert!(tops * 40 > groups, "{tops} of {groups} groups on the top");
             assert!(
                 wide * 2 > groups,
                 "{wide} of {groups} groups four at a time"

@@ -5,6 +5,8 @@ use nalgebra::Vector3;
 
 use super::local::Turn;
 use crate::camera::scene::{Block, Cylinder, FixtureBlock};
+#[cfg(target_arch = "x86_64")]
+use pih_sim::lanes::{B4, F4, V4};
 
 /// How much a bounding box is grown on every side, m. The exact tests place their hits within
 /// about 1e-15 m of the surface (and a box's slab test admits its faces exactly), so a micrometre
@@ -76,6 +78,29 @@ impl Aabb {
         s0 <= s1
     }
 
+    /// [`Self::meets`] of four segments at once: from `o` along directions whose [`inverse`]s
+    /// are `inv`, for parameters 0 to `s_max`, lane by lane the same answer for finite origins.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub(super) fn meets_lanes(&self, o: &V4, inv: &V4, s_max: F4) -> B4 {
+        // f64::min and max of lanes that are not NaN (the products of finite numbers are not).
+        let min = |a: F4, b: F4| F4::select(b.lt(a), b, a);
+        let max = |a: F4, b: F4| F4::select(a.lt(b), b, a);
+        let (mut s0, mut s1) = (s_max.splat(-1e-9), s_max * (1.0 + 1e-9) + 1e-9);
+        for (k, (o, inv)) in [(o.x, inv.x), (o.y, inv.y), (o.z, inv.z)]
+            .into_iter()
+            .enumerate()
+        {
+            let a = (self.lo[k] - o) * inv;
+            let b = (self.hi[k] - o) * inv;
+            let ordered = a.le(b);
+            s0 = max(s0, F4::select(ordered, a, b));
+            s1 = min(s1, F4::select(ordered, b, a));
+        }
+        s0.le(s1)
+    }
+
     /// The eight corners.
     pub(super) fn corners(&self) -> [Vector3<f64>; 8] {
         let (l, h) = (&self.lo, &self.hi);
@@ -94,4 +119,79 @@ impl Aabb {
 /// it exactly where its origin is.
 pub(super) fn inverse(dir: &Vector3<f64>) -> Vector3<f64> {
     dir.map(|x| 1.0 / if x.abs() < 1e-300 { 1e-300 } else { x })
+}
+
+/// [`inverse`] of four directions, lane by lane the same bits.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+pub(super) fn inverse_lanes(dir: &V4) -> V4 {
+    let one = |x: F4| {
+        let tiny = x.lt(x.splat(1e-300)).and(x.gt(x.splat(-1e-300)));
+        1.0 / F4::select(tiny, x.splat(1e-300), x)
+    };
+    V4 {
+        x: one(dir.x),
+        y: one(dir.y),
+        z: one(dir.z),
+    }
+}
+
+#[cfg(all(test, target_arch = "x86_64"))]
+mod tests {
+    use super::*;
+    use pih_sim::lanes::Avx2;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Four segments at once get the scalar test's answers and inverses bit for bit, with
+    /// directions along the axes, tiny components, both zeros, and segments that end at a face.
+    #[test]
+    fn meets_lanes_is_meets() {
+        let Some(avx2) = Avx2::detect() else {
+            return;
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let (mut met, mut total) = (0, 0);
+        for _ in 0..20_000 {
+            let lo = Vector3::from_fn(|_, _| rng.random_range(-0.2..0.1));
+            let b = Aabb::grown(lo, lo + Vector3::from_fn(|_, _| rng.random_range(0.0..0.1)));
+            let o: [Vector3<f64>; 4] =
+                std::array::from_fn(|_| Vector3::from_fn(|_, _| rng.random_range(-0.4..0.4)));
+            // Toward a point near the box, with components zeroed or made tiny at random.
+            let d: [Vector3<f64>; 4] = std::array::from_fn(|l| {
+                let near =
+                    Vector3::from_fn(|i, _| rng.random_range(b.lo[i] - 0.02..b.hi[i] + 0.02));
+                (near - o[l]).map(|x| match rng.random_range(0..16u8) {
+                    0 => 0.0,
+                    1 => -0.0,
+                    2 => rng.random_range(-1e-299..1e-299),
+                    _ => x,
+                })
+            });
+            let s_max: [f64; 4] = std::array::from_fn(|_| rng.random_range(0.0..2.0));
+            let inv = d.map(|d| inverse(&d));
+            // SAFETY (both calls): `Avx2::detect` found AVX2.
+            let lanes_inv = unsafe { inverse_lanes(&V4::from_lanes(avx2, &d)) }.to_lanes();
+            for l in 0..4 {
+                assert_eq!(lanes_inv[l].map(f64::to_bits), inv[l].map(f64::to_bits));
+            }
+            let bits = unsafe {
+                b.meets_lanes(
+                    &V4::from_lanes(avx2, &o),
+                    &V4::from_lanes(avx2, &inv),
+                    avx2.lanes(s_max),
+                )
+            }
+            .bits();
+            for l in 0..4 {
+                let scalar = b.meets(&o[l], &inv[l], s_max[l]);
+                assert_eq!(bits & (1 << l) != 0, scalar, "lane {l}");
+                met += usize::from(scalar);
+                total += 1;
+            }
+        }
+        // Both answers were given often.
+        assert!(met * 8 > total && met * 2 < total, "{met} of {total}");
+    }
 }

@@ -41,6 +41,9 @@ pub(super) struct Fan {
     outside: Vec<u32>,
     /// Every primitive: for a direction the grid cannot place.
     all: Vec<u32>,
+    /// Each cell's list as a set (bit i: primitive i), then the set of `outside` and of `all`;
+    /// empty where a primitive is numbered past 63.
+    sets: Vec<u64>,
 }
 
 impl Fan {
@@ -94,6 +97,16 @@ impl Fan {
             items.extend_from_slice(l);
             start.push(items.len() as u32);
         }
+        let all: Vec<u32> = (0..bounds.len() as u32).collect();
+        let set = |list: &[u32]| list.iter().fold(0u64, |s, &i| s | 1 << i);
+        let sets = if bounds.len() <= 64 {
+            let cells = start
+                .windows(2)
+                .map(|w| &items[w[0] as usize..w[1] as usize]);
+            cells.chain([&outside[..], &all[..]]).map(set).collect()
+        } else {
+            Vec::new()
+        };
         Self {
             centre,
             to_fan,
@@ -102,7 +115,8 @@ impl Fan {
             start,
             items,
             outside,
-            all: (0..bounds.len() as u32).collect(),
+            all,
+            sets,
         }
     }
 
@@ -146,26 +160,53 @@ impl Fan {
 
 #[cfg(target_arch = "x86_64")]
 impl Fan {
-    /// Whether the lists of [`Self::at`] are empty for all four directions (qx[l], qy[l], 1):
-    /// the same cells, from the same arithmetic lane by lane.
+    /// The lists of [`Self::at`] for four directions (qx[l], qy[l], 1), as sets (bit i:
+    /// primitive i): the same cells, from the same arithmetic lane by lane. `None` where a
+    /// primitive is numbered past 63.
     #[target_feature(enable = "avx2")]
     #[inline]
-    pub(super) fn none_at_lanes(&self, qx: F4, qy: F4) -> bool {
+    pub(super) fn sets_at_lanes(&self, qx: F4, qy: F4) -> Option<[u64; 4]> {
+        if self.sets.is_empty() {
+            return None;
+        }
         let fx = ((qx - self.lo[0]) * self.per_unit[0]).to_array();
         let fy = ((qy - self.lo[1]) * self.per_unit[1]).to_array();
-        (0..4).all(|l| self.cell(fx[l], fy[l]).is_empty())
+        let mut out = [0; 4];
+        for l in 0..4 {
+            out[l] = self.sets[self.cell_index(fx[l], fy[l])];
+        }
+        Some(out)
     }
 
-    /// Whether the lists of [`Self::along`] are empty for all four directions `w` (W).
+    /// The lists of [`Self::along`] for four directions `w` (W), as sets, lane by lane the same.
     #[target_feature(enable = "avx2")]
     #[inline]
-    pub(super) fn none_along_lanes(&self, w: &V4) -> bool {
+    pub(super) fn sets_along_lanes(&self, w: &V4) -> Option<[u64; 4]> {
         let c = V4::transformed(&self.to_fan, w);
-        if c.z.gt(c.z.splat(0.0)).bits() != 0b1111 {
-            return self.all.is_empty();
-        }
+        let ahead = c.z.gt(c.z.splat(0.0)).bits();
+        // A lane behind the fan's plane takes every primitive; its quotient is not used.
         let inv = 1.0 / c.z;
-        self.none_at_lanes(c.x * inv, c.y * inv)
+        let mut out = self.sets_at_lanes(c.x * inv, c.y * inv)?;
+        let all = self.sets[self.sets.len() - 1];
+        for (l, set) in out.iter_mut().enumerate() {
+            if ahead & (1 << l) == 0 {
+                *set = all;
+            }
+        }
+        Some(out)
+    }
+
+    /// Where [`Self::cell`]'s list of the grid's point (fx, fy) is in `sets`.
+    #[inline(always)]
+    fn cell_index(&self, fx: f64, fy: f64) -> usize {
+        let n = CELLS as f64;
+        if fx >= 0.0 && fx < n && fy >= 0.0 && fy < n {
+            fy as u32 as usize * CELLS + fx as u32 as usize
+        } else if fx.is_nan() || fy.is_nan() {
+            CELLS * CELLS + 1
+        } else {
+            CELLS * CELLS
+        }
     }
 }
 
@@ -196,4 +237,57 @@ fn project(centre: &Vector3<f64>, to_fan: &Matrix3<f64>, b: &Aabb) -> Option<[f6
             r[3] + s(r[3]),
         ]
     })
+}
+
+#[cfg(all(test, target_arch = "x86_64"))]
+mod tests {
+    use super::*;
+    use pih_sim::lanes::Avx2;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// The lanes' sets are the scalar lists, for directions all around (behind the fan's plane
+    /// and outside the grid included).
+    #[test]
+    fn sets_along_lanes_are_the_lists_along() {
+        let Some(avx2) = Avx2::detect() else {
+            return;
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let bounds: Vec<Aabb> = (0..9)
+            .map(|_| {
+                let lo = Vector3::new(
+                    rng.random_range(-0.3..0.3),
+                    rng.random_range(-0.3..0.3),
+                    rng.random_range(-0.1..0.0),
+                );
+                Aabb {
+                    lo,
+                    hi: lo + Vector3::from_fn(|_, _| rng.random_range(0.05..0.2)),
+                }
+            })
+            .collect();
+        let down = Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, -1.0));
+        let fan = Fan::new(Vector3::new(0.1, 0.0, 0.6), down, &bounds);
+        let (mut listed, mut empty) = (0, 0);
+        for _ in 0..50_000 {
+            let w: [Vector3<f64>; 4] = std::array::from_fn(|_| {
+                Vector3::new(
+                    rng.random_range(-0.6..0.6),
+                    rng.random_range(-0.6..0.6),
+                    rng.random_range(-0.8..0.1),
+                )
+            });
+            // SAFETY: `Avx2::detect` found AVX2.
+            let sets = unsafe { fan.sets_along_lanes(&V4::from_lanes(avx2, &w)) }.unwrap();
+            for l in 0..4 {
+                let list = fan.along(&w[l]);
+                let set = list.iter().fold(0u64, |s, &i| s | 1 << i);
+                assert_eq!(sets[l], set, "{}", w[l]);
+                listed += usize::from(!list.is_empty() && list.len() < bounds.len());
+                empty += usize::from(list.is_empty());
+            }
+        }
+        assert!(listed > 10_000 && empty > 10_000, "{listed} {empty}");
+    }
 }

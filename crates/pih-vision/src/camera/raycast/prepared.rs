@@ -8,16 +8,17 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-#[cfg(target_arch = "x86_64")]
-use super::EPS;
 use super::bounds::{Aabb, inverse};
 use super::fan::Fan;
 use super::local::Turn;
 use super::{Hit, Nearest, Ray};
 use crate::camera::Camera;
 use crate::camera::scene::Scene;
+
 #[cfg(target_arch = "x86_64")]
-use pih_sim::lanes::{Avx2, F4, V4};
+mod lanes;
+#[cfg(target_arch = "x86_64")]
+pub(crate) use lanes::unit;
 
 /// A scene with its per-frame constants, for rays from one eye and shadow rays to two points.
 ///
@@ -34,28 +35,6 @@ pub(crate) struct PreparedScene<'a> {
     eye: Fan,
     light: Fan,
     partner: Fan,
-}
-
-/// Four camera rays that meet the table, from [`PreparedScene::table_lanes`] (W).
-#[cfg(target_arch = "x86_64")]
-pub(crate) struct TableLanes {
-    /// The points hit, m.
-    pub p: V4,
-    /// Diffuse colours after the grain, R, G, B.
-    pub albedo: [F4; 3],
-}
-
-/// `v` normalised, lane by lane as nalgebra's `normalize` (each component divided by the norm).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-#[inline]
-pub(crate) fn unit(v: &V4) -> V4 {
-    let norm = (v.x * v.x + v.y * v.y + v.z * v.z).sqrt();
-    V4 {
-        x: v.x / norm,
-        y: v.y / norm,
-        z: v.z / norm,
-    }
 }
 
 /// One primitive of the numbering.
@@ -166,88 +145,6 @@ impl<'a> PreparedScene<'a> {
             (None, Some(t)) => Some(s.table.hit_at(ray, t, self.grain)),
             (hit, _) => hit,
         }
-    }
-
-    /// Four camera rays through image points (u[l], v) (pixels) at once, where each meets the
-    /// table and nothing else, away from its marks: the points hit (W, m) and their albedos,
-    /// lane by lane the bits of [`Self::cast_pixel`] and `Table::hit_at`. `None` where any ray
-    /// may meet something else, or its colour needs the scalar path.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    pub(crate) fn table_lanes(
-        &self,
-        avx2: Avx2,
-        u: [f64; 4],
-        v: f64,
-        t_max: f64,
-    ) -> Option<TableLanes> {
-        let k = self.camera.intrinsics();
-        let qy = (v - k.cy) / k.fy;
-        let qx = (avx2.lanes(u) - k.cx) / k.fx;
-        if !self.eye.none_at_lanes(qx, avx2.splat(qy)) {
-            return None;
-        }
-        let table = &self.scene.table;
-        let o = self.eye.centre;
-        if o.z <= table.z_m {
-            return None;
-        }
-        let r = self.camera.rotation();
-        // rot · (qx, qy, 1) in nalgebra's order, then normalised.
-        let q = V4 {
-            x: qx,
-            y: avx2.splat(qy),
-            z: avx2.splat(1.0),
-        };
-        let d = V4::transformed(r, &q);
-        let d = unit(&d);
-        let t = (table.z_m - o.z) / d.z;
-        let missed =
-            d.z.ge(avx2.splat(-1e-15))
-                .or(t.le(avx2.splat(EPS)))
-                .or(t.gt(avx2.splat(t_max)));
-        if missed.any() {
-            return None;
-        }
-        let p = V4 {
-            x: d.x * t + o.x,
-            y: d.y * t + o.y,
-            z: d.z * t + o.z,
-        };
-        let albedo = table.albedo_lanes(&p, self.grain)?;
-        Some(TableLanes { p, albedo })
-    }
-
-    /// Whether the shadow segments from four table points `p` (W, m; normal +z) to the light and
-    /// to the stereo partner all end at once, as the scalar test finds when no primitive's
-    /// bounding box lies along a segment that does not go down: `true` means none is occluded.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    pub(crate) fn table_segments_clear(&self, p: &V4) -> bool {
-        let avx2 = p.x.avx2();
-        // o = p + n 2e-6 with n = (0, 0, 1), component by component as the scalar sum does.
-        let lift = avx2.splat(2e-6);
-        let o = V4 {
-            x: p.x + avx2.splat(0.0) * lift,
-            y: p.y + avx2.splat(0.0) * lift,
-            z: p.z + avx2.splat(1.0) * lift,
-        };
-        [&self.light, &self.partner].into_iter().all(|fan| {
-            let v = V4 {
-                x: avx2.splat(fan.centre.x) - o.x,
-                y: avx2.splat(fan.centre.y) - o.y,
-                z: avx2.splat(fan.centre.z) - o.z,
-            };
-            let rising = v.z.ge(avx2.splat(0.0)).bits() == 0b1111;
-            let back = V4 {
-                x: -v.x,
-                y: -v.y,
-                z: -v.z,
-            };
-            rising && fan.none_along_lanes(&back)
-        })
     }
 
     /// The scene's shadow test (`Scene::occluded`) of the segment from surface point `p` (normal
