@@ -8,9 +8,9 @@
 //! and 8-bit quantisation.
 //!
 //! Where the processor has AVX2, four neighbouring pixels that see only the table (or only the
-//! fixture's top), with nothing between their points and the light or the stereo partner, are
-//! cast and shaded together in AVX registers, lane by lane the operations of one pixel: the same
-//! frame, byte for byte.
+//! fixture's top), with nothing but the fixture that may stand between their points and the light
+//! or the stereo partner, are cast and shaded together in AVX registers, lane by lane the
+//! operations of one pixel: the same frame, byte for byte.
 //!
 //! Depth: the ray through the pixel's centre. A point that the stereo partner camera (one
 //! baseline to the right) cannot see has no depth (inside holes, beside tall objects), as have,
@@ -152,8 +152,8 @@ fn trace_pixel(
 }
 
 /// One row `v` of primary rays: four pixels at a time where the processor has AVX2 and the four
-/// see only one flat face (the table, or the fixture's top) in full light, one at a time
-/// elsewhere. Either way the same bits.
+/// see only one flat face (the table, or the fixture's top), one at a time elsewhere. Either way
+/// the same bits.
 fn trace_row(
     camera: &Camera,
     scene: &PreparedScene,
@@ -205,9 +205,9 @@ fn trace_row_avx2(
 }
 
 /// [`trace_pixel`] of four pixels (u[l], v) that see one flat face (the table, or the fixture's
-/// top) and nothing else, with nothing between their points and the light or the stereo partner,
-/// lane by lane its operations in its order (the face's normal is +z); `None` for any other four,
-/// which take the scalar path.
+/// top) and nothing else, with nothing but the fixture that may stand between their points and
+/// the light or the stereo partner, lane by lane its operations in its order (the face's normal
+/// is +z); `None` for any other four, which take the scalar path.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[inline]
@@ -224,9 +224,7 @@ fn flat_pixels(
     let hit = scene.flat_lanes(avx2, u, v, 100.0)?;
     let material = hit.material;
     let p = &hit.p;
-    if !scene.flat_segments_clear(p) {
-        return None;
-    }
+    let [dark, hidden] = scene.flat_shadows(p)?;
     let (zero, one) = (avx2.splat(0.0), avx2.splat(1.0));
     // n · a for the face's normal n = (0, 0, 1), as the scalar dot product sums it.
     let up = |a: &V4| zero * a.x + zero * a.y + one * a.z;
@@ -258,7 +256,7 @@ fn flat_pixels(
     let facing = up(&half);
     let facing = F4::select(facing.ge(zero), facing, zero);
     let highlight = power_lanes(facing, material.shininess) * material.specular;
-    let lit = cos.gt(zero);
+    let lit = cos.gt(zero).and(!avx2.mask(dark));
     let direct = F4::select(lit, cos * falloff, zero);
     let spec = F4::select(lit, highlight * falloff, zero);
     // A flat face's hits see the whole sky.
@@ -266,7 +264,7 @@ fn flat_pixels(
     let rgb: [[f64; 4]; 3] =
         std::array::from_fn(|c| ((hit.albedo[c] * k + spec) * light.color[c]).to_array());
 
-    let seen = up(&to([partner.x, partner.y, partner.z])).gt(zero).bits();
+    let seen = up(&to([partner.x, partner.y, partner.z])).gt(zero).bits() & !hidden;
     let pos = camera.position().coords;
     let rel = V4 {
         x: p.x - pos.x,
@@ -599,7 +597,8 @@ mod tests {
 
     /// The flat faces' pixels four at a time give the frame of one at a time, byte for byte and
     /// bit for bit, in plain and cluttered scenes; each group of four gives the four pixels' own
-    /// values, on the table and on the fixture's top; and most of a frame does go four at a time.
+    /// values, on the table and on the fixture's top, in light and in the fixture's shadow; and
+    /// most of a frame does go four at a time.
     #[test]
     fn the_wide_flat_pixels_give_the_same_frames() {
         let camera = CameraParams::default().camera().unwrap();
@@ -619,43 +618,51 @@ mod tests {
         }
         #[cfg(target_arch = "x86_64")]
         if let Some(avx2) = Avx2::detect() {
-            let scene = Scene::random(&SceneParams::default(), &mut scenes).unwrap();
             let k = *camera.intrinsics();
             let noise = camera.params.noise;
             let partner = camera.position().coords
                 + camera.rotation() * Vector3::new(noise.baseline_m, 0.0, 0.0);
-            let prepared = PreparedScene::new(&scene, &camera, partner);
-            let d_ref = scene.light.position_m[2].max(1e-3);
-            let (mut wide, mut groups, mut tops) = (0, 0, 0);
-            for v in (0..k.height).step_by(7) {
-                for u0 in (0..k.width - 3).step_by(4) {
-                    // Off the pixel centres too, as the edge subsamples are.
-                    let shift = f64::from(v % 3) / 3.0;
-                    let u = std::array::from_fn(|l| f64::from(u0) + l as f64 + shift);
-                    let v = f64::from(v) - shift;
-                    // SAFETY: `Avx2::detect` found AVX2.
-                    let four =
-                        unsafe { flat_pixels(avx2, &camera, &prepared, u, v, &partner, d_ref) };
-                    groups += 1;
-                    let Some(four) = four else { continue };
-                    wide += 1;
-                    tops += usize::from(four[0].id == 1);
-                    for (px, &u) in four.iter().zip(&u) {
-                        let one = trace_pixel(&camera, &prepared, u, v, &partner, d_ref);
-                        let key = |r: &Raw| {
-                            (
-                                r.radiance.map(f64::to_bits),
-                                r.depth.to_bits(),
-                                r.id,
-                                r.cavity,
-                            )
-                        };
-                        assert_eq!(key(px), key(&one), "({u}, {v})");
+            let (mut wide, mut groups, mut tops, mut dark, mut hidden) = (0, 0, 0, 0, 0);
+            for params in [SceneParams::default(), SceneParams::hard()] {
+                for _ in 0..2 {
+                    let scene = Scene::random(&params, &mut scenes).unwrap();
+                    let prepared = PreparedScene::new(&scene, &camera, partner);
+                    let d_ref = scene.light.position_m[2].max(1e-3);
+                    for v in (0..k.height).step_by(7) {
+                        for u0 in (0..k.width - 3).step_by(4) {
+                            // Off the pixel centres too, as the edge subsamples are.
+                            let shift = f64::from(v % 3) / 3.0;
+                            let u = std::array::from_fn(|l| f64::from(u0) + l as f64 + shift);
+                            let v = f64::from(v) - shift;
+                            // SAFETY: `Avx2::detect` found AVX2.
+                            let four = unsafe {
+                                flat_pixels(avx2, &camera, &prepared, u, v, &partner, d_ref)
+                            };
+                            groups += 1;
+                            let Some(four) = four else { continue };
+                            wide += 1;
+                            tops += usize::from(four[0].id == 1);
+                            for (px, &u) in four.iter().zip(&u) {
+                                let one = trace_pixel(&camera, &prepared, u, v, &partner, d_ref);
+                                let key = |r: &Raw| {
+                                    let rgb = r.radiance.map(f64::to_bits);
+                                    (rgb, r.depth.to_bits(), r.id, r.cavity)
+                                };
+                                assert_eq!(key(px), key(&one), "({u}, {v})");
+                                let (ray, hit) = prepared.cast_pixel(u, v, 100.0);
+                                let hit = hit.expect("a flat face");
+                                let p = ray.o + ray.d * hit.t;
+                                dark += usize::from(prepared.occluded_to_light(&p, &hit.n));
+                                hidden += usize::from(prepared.occluded_to_partner(&p, &hit.n));
+                            }
+                        }
                     }
                 }
             }
-            // The fixture's top fills about a twentieth of the image.
+            // The fixture's top fills about a twentieth of the image; the fixture's shadow and
+            // the partner's hidden side fall on the table.
             assert!(tops * 40 > groups, "{tops} of {groups} groups on the top");
+            assert!(dark > 100 && hidden > 100, "{dark} dark, {hidden} hidden");
             assert!(
                 wide * 2 > groups,
                 "{wide} of {groups} groups four at a time"

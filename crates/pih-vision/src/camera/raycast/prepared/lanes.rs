@@ -7,14 +7,12 @@
 //! bounding box. The lanes run that same box test, so that rays passing beside an object (or a
 //! shadow segment passing beside one) still go four at a time.
 
-use nalgebra::Vector3;
-
 use super::PreparedScene;
 use crate::camera::raycast::EPS;
 use crate::camera::raycast::bounds::inverse_lanes;
-use crate::camera::raycast::local::rot_z;
+use crate::camera::raycast::fan::Fan;
 use crate::camera::scene::Material;
-use pih_sim::lanes::{Avx2, F4, V4};
+use pih_sim::lanes::{Avx2, B4, F4, V4};
 
 /// Four camera rays that meet one flat face, from [`PreparedScene::flat_lanes`] (W). The face's
 /// normal is +z and it sees the whole sky.
@@ -39,6 +37,23 @@ pub(crate) fn unit(v: &V4) -> V4 {
         y: v.y / norm,
         z: v.z / norm,
     }
+}
+
+/// Four rays against the fixture's box in F, from [`PreparedScene::fixture_slab`].
+struct FixtureSlab {
+    /// Lanes whose ray runs along a face's plane (where the slab test takes its own branch).
+    flat: B4,
+    /// Lanes whose ray misses the block, or meets it out of the cast's reach.
+    missed: B4,
+    /// Lanes whose ray enters the block through its top face; the others not missed enter
+    /// through a side or the bottom.
+    through_top: B4,
+    /// Distance to the top face's plane along each ray, m.
+    top: F4,
+    /// The rays' origins in F, m.
+    o: V4,
+    /// The rays' directions in F.
+    d: V4,
 }
 
 /// The fan lists of four rays as sets, one per lane (bit i: primitive i).
@@ -106,7 +121,10 @@ impl<'a> PreparedScene<'a> {
             y: d.y * t + o.y,
             z: d.z * t + o.z,
         };
-        let fixture = if listed.union() == 0 {
+        // The lanes whose ray the cast offers the fixture (number 0), which it tries first with
+        // the table's distance as the limit. The others must be missed at that limit, so also at
+        // the fixture's nearer hit.
+        let tried = if listed.union() == 0 {
             0
         } else {
             let eye = V4 {
@@ -115,14 +133,16 @@ impl<'a> PreparedScene<'a> {
                 z: avx2.splat(o.z),
             };
             let inv = inverse_lanes(&d);
-            // The fixture, number 0, is tried first with the table's distance as the limit. The
-            // others must be missed at that limit, so also at the fixture's nearer hit.
             if !self.all_missed(&listed.without(0), &eye, &inv, t) {
                 return None;
             }
             listed.lanes_of(0) & self.bounds[0].meets_lanes(&eye, &inv, t).bits()
         };
-        match fixture {
+        let (on_top, top) = match tried {
+            0 => (0, t),
+            _ => self.fixture_top_lanes(&d, t, tried)?,
+        };
+        match on_top {
             0 => {
                 let p = at(t);
                 let albedo = table.albedo_lanes(&p, self.grain)?;
@@ -134,7 +154,6 @@ impl<'a> PreparedScene<'a> {
                 })
             }
             0b1111 => {
-                let top = self.fixture_top_lanes(&d, t)?;
                 let m = &self.scene.fixture.material;
                 Some(FlatLanes {
                     p: at(top),
@@ -147,29 +166,26 @@ impl<'a> PreparedScene<'a> {
         }
     }
 
-    /// The distances (m) at which four camera rays along `d` (W) enter the fixture's box
-    /// through its top face within `t_max` (lane by lane), away from its cuts and marks: lane
-    /// by lane those of `FixtureBlock::cast_ray_turned`. `None` where any ray may do otherwise.
+    /// Four rays from `o` along unit directions `d` (W) against the fixture's box, lane by lane
+    /// the arithmetic of `FixtureBlock::cast_ray_turned` up to its choice of face, with `t_max`
+    /// (m) the cast's reach.
     #[target_feature(enable = "avx2")]
     #[inline]
-    fn fixture_top_lanes(&self, d: &V4, t_max: F4) -> Option<F4> {
+    fn fixture_slab(&self, o: &V4, d: &V4, t_max: F4) -> FixtureSlab {
         let avx2 = t_max.avx2();
         let f = &self.scene.fixture;
         let (cos, sin) = (self.fixture_yaw.cos, self.fixture_yaw.sin);
-        // The eye and the directions in F, as `to_local` turns them.
-        let c = Vector3::new(f.hole_centre_m[0], f.hole_centre_m[1], 0.0);
-        let o = rot_z(&(self.eye.centre - c), cos, -sin);
-        let d = V4 {
-            x: cos * d.x - (-sin) * d.y,
-            y: (-sin) * d.x + cos * d.y,
-            z: d.z,
+        // `to_local`: relative to the hole's axis, then turned by minus the yaw.
+        let (cx, cy) = (f.hole_centre_m[0], f.hole_centre_m[1]);
+        let turn = |x: F4, y: F4, z: F4| V4 {
+            x: cos * x - (-sin) * y,
+            y: (-sin) * x + cos * y,
+            z,
         };
-        // `local::slab` axis by axis; a direction along a face's plane goes its own way there.
+        let o = turn(o.x - cx, o.y - cy, o.z - 0.0);
+        let d = turn(d.x, d.y, d.z);
         let flat = |x: F4| x.lt(avx2.splat(1e-15)).and(x.gt(avx2.splat(-1e-15)));
-        if flat(d.x).or(flat(d.y)).or(flat(d.z)).any() {
-            return None;
-        }
-        let slab = |o: f64, d: F4, lo: f64, hi: f64| {
+        let slab = |o: F4, d: F4, lo: f64, hi: f64| {
             let inv = 1.0 / d;
             let (a, b) = ((lo - o) * inv, (hi - o) * inv);
             let swap = a.gt(b);
@@ -182,18 +198,48 @@ impl<'a> PreparedScene<'a> {
         let (near_y, far_y, _) = slab(o.y, d.y, -hy, hy);
         let (top, far_z, downward) = slab(o.z, d.z, -f.height_m, 0.0);
         let (t0, t1) = (max(near_x, near_y), min(far_x, far_y));
-        let exit = min(t1, far_z);
-        // Entered through the top (the last axis, entered last and strictly), and within reach.
-        let through_top = downward
-            .and(t0.le(t1))
-            .and(top.gt(t0))
-            .and(top.le(exit))
-            .and(exit.gt(avx2.splat(EPS)))
-            .and(top.ge(avx2.splat(EPS)))
-            .and(top.le(t_max));
-        if through_top.bits() != 0b1111 {
+        let (entry, exit) = (max(t0, top), min(t1, far_z));
+        // The slab's early returns, then the cast's reach.
+        let missed = t0
+            .gt(t1)
+            .or(entry.gt(exit))
+            .or(!exit.gt(avx2.splat(EPS)))
+            .or(entry.lt(avx2.splat(EPS)))
+            .or(entry.gt(t_max));
+        FixtureSlab {
+            flat: flat(d.x).or(flat(d.y)).or(flat(d.z)),
+            // The top is the last axis: entered last, and strictly, it is the face entered.
+            through_top: (!missed).and(downward).and(top.gt(t0)),
+            missed,
+            top,
+            o,
+            d,
+        }
+    }
+
+    /// What four camera rays along `d` (W) meet of the fixture within `t_max` (m, lane by lane),
+    /// as `FixtureBlock::cast_ray_turned` finds, for the lanes of `tried`: bit l of the answer's
+    /// set where lane l enters the fixture's box through its top face away from its cuts and
+    /// marks (at the distance in lane l, m), clear where the ray misses the block. `None` where
+    /// one of them may meet a side, a cut or a mark.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn fixture_top_lanes(&self, d: &V4, t_max: F4, tried: u32) -> Option<(u32, F4)> {
+        let avx2 = t_max.avx2();
+        let f = &self.scene.fixture;
+        let e = self.eye.centre;
+        let eye = V4 {
+            x: avx2.splat(e.x),
+            y: avx2.splat(e.y),
+            z: avx2.splat(e.z),
+        };
+        let slab = self.fixture_slab(&eye, d, t_max);
+        let known = (!slab.flat).and(slab.missed.or(slab.through_top));
+        if !known.bits() & tried != 0 {
             return None;
         }
+        let on_top = slab.through_top.bits() & tried;
+        let (o, d, top) = (&slab.o, &slab.d, slab.top);
         let q = V4 {
             x: d.x * top + o.x,
             y: d.y * top + o.y,
@@ -203,15 +249,52 @@ impl<'a> PreparedScene<'a> {
         for cut in &f.cuts {
             let r = cut.top_radius();
             let (x, y) = (q.x - cut.centre_m[0], q.y - cut.centre_m[1]);
-            if (x * x + y * y).gt(avx2.splat(r * r * (1.0 + 1e-9))).bits() != 0b1111 {
+            let beyond = (x * x + y * y).gt(avx2.splat(r * r * (1.0 + 1e-9))).bits();
+            if on_top & !beyond != 0 {
                 return None;
             }
         }
         let (x, y) = (q.x.to_array(), q.y.to_array());
-        if (0..4).any(|l| f.marks.iter().any(|m| m.covers(x[l], y[l]))) {
+        let marked = |l: usize| f.marks.iter().any(|m| m.covers(x[l], y[l]));
+        if (0..4).any(|l| on_top & (1 << l) != 0 && marked(l)) {
             return None;
         }
-        Some(top)
+        Some((on_top, top))
+    }
+
+    /// Which of the shadow segments from `o` (W, m, just off a surface outside the block) along
+    /// `v`, in the lanes of `tried`, the fixture stops, as `FixtureBlock::blocks` finds: bit l
+    /// set where it stops lane l's. `None` where the answer needs the scalar test.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn fixture_blocks_lanes(&self, o: &V4, v: &V4, tried: u32) -> Option<u32> {
+        let avx2 = o.x.avx2();
+        let f = &self.scene.fixture;
+        // `Scene::occluded`'s ray: the segment's unit direction, and its length as the reach.
+        let len = (v.x * v.x + v.y * v.y + v.z * v.z).sqrt();
+        let d = V4 {
+            x: v.x / len,
+            y: v.y / len,
+            z: v.z / len,
+        };
+        let slab = self.fixture_slab(o, &d, len);
+        // A point inside a cut has a test of its own; a segment entering through the top may
+        // reach into a cut and out of it.
+        let [hx, hy] = f.half_size_m;
+        let abs_lt = |x: F4, h: f64| x.lt(avx2.splat(h)).and(x.gt(avx2.splat(-h)));
+        let inside = slab
+            .o
+            .z
+            .lt(avx2.splat(0.0))
+            .and(abs_lt(slab.o.x, hx))
+            .and(abs_lt(slab.o.y, hy))
+            .and(slab.o.z.gt(avx2.splat(-f.height_m)));
+        let short = len.lt(avx2.splat(1e-12));
+        let unknown = slab.flat.or(inside).or(short).or(slab.through_top);
+        if unknown.bits() & tried != 0 {
+            return None;
+        }
+        Some(!slab.missed.bits() & tried)
     }
 
     /// Whether every lane's segment from `o` (directions with [`inverse`]s `inv`, parameters 0
@@ -234,12 +317,13 @@ impl<'a> PreparedScene<'a> {
         true
     }
 
-    /// Whether the shadow segments from four points `p` of a flat face (W, m; normal +z) to the
-    /// light and to the stereo partner all end unblocked, as the scalar test finds when they do
-    /// not go down and miss every bounding box their fans list: `true` means none is occluded.
+    /// The shadow tests of the segments from four points `p` of a flat face (W, m; normal +z)
+    /// to the light and to the stereo partner, lane by lane the scalar answers: bit l set where
+    /// lane l's segment is occluded. The segments must rise, and miss every bounding box their
+    /// fans list but the fixture's, which is then tested exactly; `None` otherwise.
     #[target_feature(enable = "avx2")]
     #[inline]
-    pub(crate) fn flat_segments_clear(&self, p: &V4) -> bool {
+    pub(crate) fn flat_shadows(&self, p: &V4) -> Option<[u32; 2]> {
         let avx2 = p.x.avx2();
         // o = p + n 2e-6 with n = (0, 0, 1), component by component as the scalar sum does.
         let lift = avx2.splat(2e-6);
@@ -248,7 +332,7 @@ impl<'a> PreparedScene<'a> {
             y: p.y + avx2.splat(0.0) * lift,
             z: p.z + avx2.splat(1.0) * lift,
         };
-        [&self.light, &self.partner].into_iter().all(|fan| {
+        let occluded = |fan: &Fan| {
             let v = V4 {
                 x: avx2.splat(fan.centre.x) - o.x,
                 y: avx2.splat(fan.centre.y) - o.y,
@@ -256,18 +340,27 @@ impl<'a> PreparedScene<'a> {
             };
             // A segment that does not go down never meets the table.
             if v.z.ge(avx2.splat(0.0)).bits() != 0b1111 {
-                return false;
+                return None;
             }
             let back = V4 {
                 x: -v.x,
                 y: -v.y,
                 z: -v.z,
             };
-            let Some(sets) = fan.sets_along_lanes(&back) else {
-                return false;
-            };
-            let listed = Listed(sets);
-            listed.union() == 0 || self.all_missed(&listed, &o, &inverse_lanes(&v), avx2.splat(1.0))
-        })
+            let listed = Listed(fan.sets_along_lanes(&back)?);
+            if listed.union() == 0 {
+                return Some(0);
+            }
+            let (inv, whole) = (inverse_lanes(&v), avx2.splat(1.0));
+            if !self.all_missed(&listed.without(0), &o, &inv, whole) {
+                return None;
+            }
+            let tried = listed.lanes_of(0) & self.bounds[0].meets_lanes(&o, &inv, whole).bits();
+            match tried {
+                0 => Some(0),
+                _ => self.fixture_blocks_lanes(&o, &v, tried),
+            }
+        };
+        Some([occluded(&self.light)?, occluded(&self.partner)?])
     }
 }
