@@ -6,6 +6,8 @@ use nalgebra::Vector3;
 use super::local::clearly_beyond;
 use super::{EPS, Hit, Ray, RayCast};
 use crate::camera::scene::Cylinder;
+#[cfg(target_arch = "x86_64")]
+use pih_sim::lanes::{F4, V4};
 
 impl RayCast for Cylinder {
     /// The nearer of the hits on the top (from above) and on the side (from outside).
@@ -56,5 +58,118 @@ impl RayCast for Cylinder {
             }
         }
         best
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl Cylinder {
+    /// Which of four rays from `o` along unit directions `d` (W) meet the cylinder within `t_max`
+    /// (m), as its cast finds: (bit l set where lane l's does, bit l set where lane l's needs
+    /// the scalar test: it comes down on the top's plane within a relative 1e-9 of the rim).
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub(super) fn hits_lanes(&self, o: &V4, d: &V4, t_max: F4) -> (u32, u32) {
+        let avx2 = t_max.avx2();
+        let (cx, cy, r) = (self.centre_m[0], self.centre_m[1], self.radius_m);
+        let top = self.base_z_m + self.height_m;
+        // The top, from above.
+        let steep = d.z.gt(avx2.splat(1e-15)).or(d.z.lt(avx2.splat(-1e-15)));
+        let t = (top - o.z) / d.z;
+        let down = steep
+            .and(t.gt(avx2.splat(EPS)))
+            .and(t.le(t_max))
+            .and(o.z.gt(avx2.splat(top)));
+        let (px, py) = (d.x * t + o.x - cx, d.y * t + o.y - cy);
+        let rr = px * px + py * py;
+        let beyond = rr.gt(avx2.splat(r * r * (1.0 + 1e-9)));
+        // Where `hypot` is surely within the radius too.
+        let within = rr.lt(avx2.splat(r * r * (1.0 - 1e-9)));
+        // The side, from outside.
+        let (ox, oy) = (o.x - cx, o.y - cy);
+        let a = d.x * d.x + d.y * d.y;
+        let b = 2.0 * (ox * d.x + oy * d.y);
+        let c = ox * ox + oy * oy - r * r;
+        let disc = b * b - 4.0 * a * c;
+        let s = (-b - disc.sqrt()) / (2.0 * a);
+        let z = d.z * s + o.z;
+        let side = a
+            .gt(avx2.splat(1e-18))
+            .and(disc.ge(avx2.splat(0.0)))
+            .and(c.gt(avx2.splat(0.0)))
+            .and(s.gt(avx2.splat(EPS)))
+            .and(s.le(t_max))
+            .and(z.ge(avx2.splat(self.base_z_m)))
+            .and(z.le(avx2.splat(top)));
+        let hit = side.or(down.and(within));
+        let unknown = down.and(!beyond).and(!within).and(!side);
+        (hit.bits(), unknown.bits())
+    }
+}
+
+#[cfg(all(test, target_arch = "x86_64"))]
+mod tests {
+    use super::*;
+    use crate::camera::scene::Material;
+    use pih_sim::lanes::Avx2;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Four rays at once: where the lanes decide, they say what the scalar cast says; they
+    /// leave only grazes of the top's rim undecided; and both answers come often.
+    #[test]
+    fn hits_lanes_is_the_cast() {
+        let Some(avx2) = Avx2::detect() else {
+            return;
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        let (mut hits, mut undecided, mut total) = (0, 0, 0);
+        for _ in 0..20_000 {
+            let c = Cylinder {
+                centre_m: [rng.random_range(-0.1..0.1), rng.random_range(-0.1..0.1)],
+                radius_m: rng.random_range(0.002..0.02),
+                base_z_m: rng.random_range(-0.05..0.0),
+                height_m: rng.random_range(0.001..0.03),
+                material: Material {
+                    albedo: [0.5; 3],
+                    specular: 0.3,
+                    shininess: 40.0,
+                },
+                socket_radius_m: 0.0,
+            };
+            let rays: [Ray; 4] = std::array::from_fn(|_| {
+                let o = Vector3::new(
+                    rng.random_range(-0.3..0.3),
+                    rng.random_range(-0.3..0.3),
+                    rng.random_range(-0.1..0.5),
+                );
+                let r = 1.5 * c.radius_m;
+                let near = Vector3::new(
+                    c.centre_m[0] + rng.random_range(-r..r),
+                    c.centre_m[1] + rng.random_range(-r..r),
+                    c.base_z_m + rng.random_range(-0.2..1.2) * c.height_m,
+                );
+                Ray {
+                    o,
+                    d: (near - o).normalize(),
+                }
+            });
+            let t_max: [f64; 4] = std::array::from_fn(|_| rng.random_range(0.0..0.8));
+            let o = V4::from_lanes(avx2, &rays.map(|r| r.o));
+            let d = V4::from_lanes(avx2, &rays.map(|r| r.d));
+            // SAFETY: `Avx2::detect` found AVX2.
+            let (hit, unknown) = unsafe { c.hits_lanes(&o, &d, avx2.lanes(t_max)) };
+            for l in 0..4 {
+                let cast = c.cast_ray(&rays[l], t_max[l]).is_some();
+                total += 1;
+                hits += usize::from(cast);
+                if unknown & (1 << l) != 0 {
+                    undecided += 1;
+                } else {
+                    assert_eq!(hit & (1 << l) != 0, cast, "{:?} {}", rays[l], t_max[l]);
+                }
+            }
+        }
+        assert!(hits * 5 > total && hits * 2 < total, "{hits} of {total}");
+        assert!(undecided * 1000 < total, "{undecided} of {total} undecided");
     }
 }

@@ -5,6 +5,8 @@
 use nalgebra::Vector3;
 
 use super::EPS;
+#[cfg(target_arch = "x86_64")]
+use pih_sim::lanes::{B4, F4, V4};
 
 /// Cosine and sine of a turn about z: a scene computes them once per primitive instead of once
 /// per ray (the same calls on the same angle, so the same values).
@@ -67,6 +69,80 @@ pub(super) fn slab(
 /// `v` turned about z by the angle whose cosine and sine are `cos` and `sin`.
 pub(super) fn rot_z(v: &Vector3<f64>, cos: f64, sin: f64) -> Vector3<f64> {
     Vector3::new(cos * v.x - sin * v.y, sin * v.x + cos * v.y, v.z)
+}
+
+/// Four rays against a box turned about z, from [`slab_lanes`].
+#[cfg(target_arch = "x86_64")]
+pub(super) struct SlabLanes {
+    /// Lanes whose ray runs along a face's plane (where [`slab`] takes its own branch).
+    pub flat: B4,
+    /// Lanes whose ray misses the box, or meets it out of the cast's reach.
+    pub missed: B4,
+    /// Lanes whose ray enters the box through its top face; the others not missed enter
+    /// through a side or the bottom.
+    pub through_top: B4,
+    /// Distance to the top face's plane along each ray, m.
+    pub top: F4,
+    /// The rays' origins in the box's frame, m.
+    pub o: V4,
+    /// The rays' directions in the box's frame.
+    pub d: V4,
+}
+
+/// Four rays from `o` along unit directions `d` (W) against the box from `lo` to `hi` (m) of the
+/// frame at `centre` (W, m) turned by `turn` about z, lane by lane the arithmetic of the turned
+/// primitives' casts: `rot_z` into the frame, [`slab`], then the cast's reach, `t_max` (m).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+pub(super) fn slab_lanes(
+    o: &V4,
+    d: &V4,
+    t_max: F4,
+    centre: [f64; 3],
+    turn: Turn,
+    lo: [f64; 3],
+    hi: [f64; 3],
+) -> SlabLanes {
+    let avx2 = t_max.avx2();
+    let (cos, sin) = (turn.cos, -turn.sin);
+    let turned = |x: F4, y: F4, z: F4| V4 {
+        x: cos * x - sin * y,
+        y: sin * x + cos * y,
+        z,
+    };
+    let o = turned(o.x - centre[0], o.y - centre[1], o.z - centre[2]);
+    let d = turned(d.x, d.y, d.z);
+    let flat = |x: F4| x.lt(avx2.splat(1e-15)).and(x.gt(avx2.splat(-1e-15)));
+    let axis = |k: usize, o: F4, d: F4| {
+        let inv = 1.0 / d;
+        let (a, b) = ((lo[k] - o) * inv, (hi[k] - o) * inv);
+        let swap = a.gt(b);
+        (F4::select(swap, b, a), F4::select(swap, a, b), swap)
+    };
+    let min = |a: F4, b: F4| F4::select(b.lt(a), b, a);
+    let max = |a: F4, b: F4| F4::select(a.lt(b), b, a);
+    let (near_x, far_x, _) = axis(0, o.x, d.x);
+    let (near_y, far_y, _) = axis(1, o.y, d.y);
+    let (top, far_z, downward) = axis(2, o.z, d.z);
+    let (t0, t1) = (max(near_x, near_y), min(far_x, far_y));
+    let (entry, exit) = (max(t0, top), min(t1, far_z));
+    // The slab's early returns, then the cast's reach.
+    let missed = t0
+        .gt(t1)
+        .or(entry.gt(exit))
+        .or(!exit.gt(avx2.splat(EPS)))
+        .or(entry.lt(avx2.splat(EPS)))
+        .or(entry.gt(t_max));
+    SlabLanes {
+        flat: flat(d.x).or(flat(d.y)).or(flat(d.z)),
+        // The top is the last axis: entered last, and strictly, it is the face entered.
+        through_top: (!missed).and(downward).and(top.gt(t0)),
+        missed,
+        top,
+        o,
+        d,
+    }
 }
 
 /// Whether `dx.hypot(dy)` is certainly greater than `r` (≥ 0), without the `hypot`: the squared
