@@ -190,7 +190,7 @@ fn trace_row_avx2(
     for (c, pixels) in row.chunks_mut(4).enumerate() {
         let u: [f64; 4] = std::array::from_fn(|l| (4 * c + l) as f64);
         let four = match pixels.len() {
-            4 => flat_pixels(avx2, camera, scene, u, v as f64, partner, d_ref),
+            4 => flat_pixels::<true>(avx2, camera, scene, u, v as f64, partner, d_ref),
             _ => None,
         };
         match four {
@@ -207,11 +207,12 @@ fn trace_row_avx2(
 /// [`trace_pixel`] of four pixels (u[l], v) that see one flat face (the table, or the fixture's
 /// top) and nothing else, with nothing but the fixture that may stand between their points and
 /// the light or the stereo partner, lane by lane its operations in its order (the face's normal
-/// is +z); `None` for any other four, which take the scalar path.
+/// is +z); `None` for any other four, which take the scalar path. Without `DEPTH` only the
+/// radiance is worked out (the depth is left 0, and the partner's shadow test is not run).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[inline]
-fn flat_pixels(
+fn flat_pixels<const DEPTH: bool>(
     avx2: Avx2,
     camera: &Camera,
     scene: &PreparedScene,
@@ -224,7 +225,7 @@ fn flat_pixels(
     let hit = scene.flat_lanes(avx2, u, v, 100.0)?;
     let material = hit.material;
     let p = &hit.p;
-    let [dark, hidden] = scene.flat_shadows(p)?;
+    let dark = scene.occluded_to_light_lanes(p)?;
     let (zero, one) = (avx2.splat(0.0), avx2.splat(1.0));
     // n · a for the face's normal n = (0, 0, 1), as the scalar dot product sums it.
     let up = |a: &V4| zero * a.x + zero * a.y + one * a.z;
@@ -264,6 +265,14 @@ fn flat_pixels(
     let rgb: [[f64; 4]; 3] =
         std::array::from_fn(|c| ((hit.albedo[c] * k + spec) * light.color[c]).to_array());
 
+    if !DEPTH {
+        return Some(std::array::from_fn(|l| Raw {
+            radiance: [rgb[0][l], rgb[1][l], rgb[2][l]],
+            id: hit.id,
+            ..Raw::default()
+        }));
+    }
+    let hidden = scene.occluded_to_partner_lanes(p)?;
     let seen = up(&to([partner.x, partner.y, partner.z])).gt(zero).bits() & !hidden;
     let pos = camera.position().coords;
     let rel = V4 {
@@ -317,6 +326,101 @@ fn powi_lanes(x: F4, n: i32) -> F4 {
         x = x * x;
     }
     if n < 0 { 1.0 / product } else { product }
+}
+
+/// The edge pixels (`marks`) of row `v`, each set to the mean of its 3×3 subsamples' radiance:
+/// its own ray at the centre and eight more, added in the same order for every pixel. Where the
+/// processor has AVX2 (and `wide`), the subsamples at one offset of four edge pixels are cast
+/// together where they are likely to see one flat face: the pixel and its neighbours toward the
+/// offset all see it (`ids`, the surface ids of the image, `w` pixels a row).
+#[allow(clippy::too_many_arguments)]
+fn supersample_row(
+    camera: &Camera,
+    scene: &PreparedScene,
+    v: usize,
+    row: &mut [Raw],
+    marks: &[bool],
+    ids: &[u32],
+    partner: &Vector3<f64>,
+    d_ref: f64,
+    wide: bool,
+) {
+    let w = row.len();
+    let at: Vec<usize> = (0..w).filter(|&u| marks[u]).collect();
+    let mut acc = vec![[0.0f64; 3]; at.len()];
+    let add = |sum: &mut [f64; 3], c: [f64; 3]| {
+        for k in 0..3 {
+            sum[k] += c[k] / 9.0;
+        }
+    };
+    // The surface all four pixel centres around a subsample see, if one flat face (0 the table,
+    // 1 the fixture's top): (u, v) and its neighbours a step `du`, `dv` (-1, 0 or 1) away.
+    let face = |u: usize, du: isize, dv: isize| {
+        let (x, y) = (u.checked_add_signed(du)?, v.checked_add_signed(dv)?);
+        let id = |x: usize, y: usize| ids.get(y * w + x).filter(|_| x < w).copied();
+        let here = id(u, v)?;
+        let same = [id(x, v), id(u, y), id(x, y)]
+            .iter()
+            .all(|&i| i == Some(here));
+        (same && here <= 1).then_some(here as usize)
+    };
+    let mut faces: [Vec<usize>; 2] = Default::default();
+    let step = |d: f64| (d > 0.0) as isize - (d < 0.0) as isize;
+    let v_at = v as f64;
+    for dv in SUBSAMPLES {
+        for du in SUBSAMPLES {
+            if du == 0.0 && dv == 0.0 {
+                for (sum, &u) in acc.iter_mut().zip(&at) {
+                    add(sum, row[u].radiance);
+                }
+                continue;
+            }
+            let one = |u: usize| radiance(camera, scene, u as f64 + du, v_at + dv, d_ref).0;
+            faces.iter_mut().for_each(Vec::clear);
+            for (i, &u) in at.iter().enumerate() {
+                match face(u, step(du), step(dv)).filter(|_| wide) {
+                    Some(f) => faces[f].push(i),
+                    None => add(&mut acc[i], one(u)),
+                }
+            }
+            for chunk in faces.iter().flat_map(|f| f.chunks(4)) {
+                let four = match chunk {
+                    &[a, b, c, d] => {
+                        let u = [a, b, c, d].map(|i| at[i] as f64 + du);
+                        flat_subsamples(camera, scene, u, v_at + dv, partner, d_ref)
+                    }
+                    _ => None,
+                };
+                for (l, &i) in chunk.iter().enumerate() {
+                    let c = four.map_or_else(|| one(at[i]), |four| four[l].radiance);
+                    add(&mut acc[i], c);
+                }
+            }
+        }
+    }
+    for (&u, sum) in at.iter().zip(acc) {
+        row[u].radiance = sum;
+    }
+}
+
+/// The radiance of [`flat_pixels`] at four image points (in the `radiance` of its pixels), where
+/// the processor has AVX2.
+#[inline]
+fn flat_subsamples(
+    camera: &Camera,
+    scene: &PreparedScene,
+    u: [f64; 4],
+    v: f64,
+    partner: &Vector3<f64>,
+    d_ref: f64,
+) -> Option<[Raw; 4]> {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(avx2) = Avx2::detect() {
+        // SAFETY: `Avx2::detect` found AVX2 on this processor.
+        return unsafe { flat_pixels::<false>(avx2, camera, scene, u, v, partner, d_ref) };
+    }
+    let _ = (camera, scene, u, v, partner, d_ref);
+    None
 }
 
 /// Which pixels sit on an edge: a 4-neighbour shows another surface or a clearly different
@@ -435,29 +539,10 @@ fn render_with<R: Rng + ?Sized>(camera: &Camera, scene: &Scene, rng: &mut R, wid
     // place: a subsample casts its own ray and reads no other pixel; the centre one's ray is the
     // pixel's own, already cast.
     let edge = edges(&raw, w, h);
+    let ids: Vec<u32> = raw.iter().map(|q| q.id).collect();
     raw.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
         let marks = &edge[v * w..(v + 1) * w];
-        for (u, (px, _)) in row
-            .iter_mut()
-            .zip(marks)
-            .enumerate()
-            .filter(|(_, (_, e))| **e)
-        {
-            let mut acc = [0.0f64; 3];
-            for dv in SUBSAMPLES {
-                for du in SUBSAMPLES {
-                    let c = if du == 0.0 && dv == 0.0 {
-                        px.radiance
-                    } else {
-                        radiance(camera, scene, u as f64 + du, v as f64 + dv, d_ref).0
-                    };
-                    for k in 0..3 {
-                        acc[k] += c[k] / 9.0;
-                    }
-                }
-            }
-            px.radiance = acc;
-        }
+        supersample_row(camera, scene, v, row, marks, &ids, &partner, d_ref, wide);
     });
 
     // Auto-exposure: the mean luminance maps to about 0.3 before gamma.
@@ -636,7 +721,7 @@ mod tests {
                             let v = f64::from(v) - shift;
                             // SAFETY: `Avx2::detect` found AVX2.
                             let four = unsafe {
-                                flat_pixels(avx2, &camera, &prepared, u, v, &partner, d_ref)
+                                flat_pixels::<true>(avx2, &camera, &prepared, u, v, &partner, d_ref)
                             };
                             groups += 1;
                             let Some(four) = four else { continue };

@@ -167,13 +167,26 @@ impl<'a> PreparedScene<'a> {
         (unknown & tried == 0).then_some(hit & tried)
     }
 
-    /// The shadow tests of the segments from four points `p` of a flat face (W, m; normal +z)
-    /// to the light and to the stereo partner, lane by lane the scalar answers: bit l set where
-    /// lane l's segment is occluded. The segments must rise; each primitive whose bounding box
-    /// one meets is then tested exactly. `None` where a lane needs the scalar test.
+    /// The shadow test toward the light of four points `p` of a flat face (W, m; normal +z),
+    /// lane by lane the scalar answers: bit l set where lane l's segment is occluded. The
+    /// segments must rise; each primitive whose bounding box one meets is then tested exactly.
+    /// `None` where a lane needs the scalar test.
     #[target_feature(enable = "avx2")]
     #[inline]
-    pub(crate) fn flat_shadows(&self, p: &V4) -> Option<[u32; 2]> {
+    pub(crate) fn occluded_to_light_lanes(&self, p: &V4) -> Option<u32> {
+        self.occluded_lanes(p, &self.light)
+    }
+
+    /// [`Self::occluded_to_light_lanes`] toward the stereo partner.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub(crate) fn occluded_to_partner_lanes(&self, p: &V4) -> Option<u32> {
+        self.occluded_lanes(p, &self.partner)
+    }
+
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn occluded_lanes(&self, p: &V4, fan: &Fan) -> Option<u32> {
         let avx2 = p.x.avx2();
         // o = p + n 2e-6 with n = (0, 0, 1), component by component as the scalar sum does.
         let lift = avx2.splat(2e-6);
@@ -182,7 +195,7 @@ impl<'a> PreparedScene<'a> {
             y: p.y + avx2.splat(0.0) * lift,
             z: p.z + avx2.splat(1.0) * lift,
         };
-        let occluded = |fan: &Fan| {
+        {
             let v = V4 {
                 x: avx2.splat(fan.centre.x) - o.x,
                 y: avx2.splat(fan.centre.y) - o.y,
@@ -223,7 +236,6 @@ impl<'a> PreparedScene<'a> {
                 }
             }
             Some(occluded)
-        };
-        Some([occluded(&self.light)?, occluded(&self.partner)?])
+        }
     }
 }
