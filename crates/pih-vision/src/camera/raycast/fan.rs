@@ -42,7 +42,8 @@ pub(super) struct Fan {
     /// Every primitive: for a direction the grid cannot place.
     all: Vec<u32>,
     /// Each cell's list as a set (bit i: primitive i), then the set of `outside` and of `all`;
-    /// empty where a primitive is numbered past 63.
+    /// empty where a primitive is numbered past 63. Only the lanes use them.
+    #[cfg(target_arch = "x86_64")]
     sets: Vec<u64>,
 }
 
@@ -98,7 +99,9 @@ impl Fan {
             start.push(items.len() as u32);
         }
         let all: Vec<u32> = (0..bounds.len() as u32).collect();
+        #[cfg(target_arch = "x86_64")]
         let set = |list: &[u32]| list.iter().fold(0u64, |s, &i| s | 1 << i);
+        #[cfg(target_arch = "x86_64")]
         let sets = if bounds.len() <= 64 {
             let cells = start
                 .windows(2)
@@ -116,6 +119,7 @@ impl Fan {
             items,
             outside,
             all,
+            #[cfg(target_arch = "x86_64")]
             sets,
         }
     }
