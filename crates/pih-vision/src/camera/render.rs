@@ -332,7 +332,7 @@ fn powi_lanes(x: F4, n: i32) -> F4 {
 /// its own ray at the centre and eight more, added in the same order for every pixel. Where the
 /// processor has AVX2 (and `wide`), the subsamples at one offset of four edge pixels are cast
 /// together where they are likely to see one flat face: the pixel and its neighbours toward the
-/// offset all see it (`ids`, the surface ids of the image, `w` pixels a row).
+/// offset all see it (`ids`: the image's surface ids, row by row).
 #[allow(clippy::too_many_arguments)]
 fn supersample_row(
     camera: &Camera,

@@ -1,5 +1,5 @@
-//! Four camera rays at once, where the processor has AVX2, for pixels that see a flat face lit
-//! from above: the table, or the fixture's top away from its cuts and marks. Each answer is lane
+//! Four camera rays at once, where the processor has AVX2, for pixels that see a flat face that
+//! looks up: the table, or the fixture's top away from its cuts and marks. Each answer is lane
 //! by lane the bits of [`PreparedScene::cast_pixel`] and of the shadow tests; any four rays that
 //! might be answered otherwise are declined, and the caller casts them one at a time.
 //!
@@ -184,6 +184,7 @@ impl<'a> PreparedScene<'a> {
         self.occluded_lanes(p, &self.partner)
     }
 
+    /// The shadow test of four points `p` of a flat face toward the centre of `fan`.
     #[target_feature(enable = "avx2")]
     #[inline]
     fn occluded_lanes(&self, p: &V4, fan: &Fan) -> Option<u32> {
@@ -195,47 +196,45 @@ impl<'a> PreparedScene<'a> {
             y: p.y + avx2.splat(0.0) * lift,
             z: p.z + avx2.splat(1.0) * lift,
         };
-        {
-            let v = V4 {
-                x: avx2.splat(fan.centre.x) - o.x,
-                y: avx2.splat(fan.centre.y) - o.y,
-                z: avx2.splat(fan.centre.z) - o.z,
-            };
-            // A segment that does not go down never meets the table.
-            if v.z.ge(avx2.splat(0.0)).bits() != 0b1111 {
-                return None;
-            }
-            let back = V4 {
-                x: -v.x,
-                y: -v.y,
-                z: -v.z,
-            };
-            let listed = Listed(fan.sets_along_lanes(&back)?);
-            if listed.union() == 0 {
-                return Some(0);
-            }
-            // `Scene::occluded`'s ray: the segment's unit direction, its length the reach.
-            let len = (v.x * v.x + v.y * v.y + v.z * v.z).sqrt();
-            if len.lt(avx2.splat(1e-12)).any() {
-                return None;
-            }
-            let d = V4 {
-                x: v.x / len,
-                y: v.y / len,
-                z: v.z / len,
-            };
-            let (inv, whole) = (inverse_lanes(&v), avx2.splat(1.0));
-            let (mut rest, mut occluded) = (listed.union(), 0);
-            while rest != 0 {
-                let i = rest.trailing_zeros();
-                rest &= rest - 1;
-                let met = self.bounds[i as usize].meets_lanes(&o, &inv, whole).bits();
-                let tried = listed.lanes_of(i) & met;
-                if tried != 0 {
-                    occluded |= self.stops_lanes(i, &o, &d, len, tried)?;
-                }
-            }
-            Some(occluded)
+        let v = V4 {
+            x: avx2.splat(fan.centre.x) - o.x,
+            y: avx2.splat(fan.centre.y) - o.y,
+            z: avx2.splat(fan.centre.z) - o.z,
+        };
+        // A segment that does not go down never meets the table.
+        if v.z.ge(avx2.splat(0.0)).bits() != 0b1111 {
+            return None;
         }
+        let back = V4 {
+            x: -v.x,
+            y: -v.y,
+            z: -v.z,
+        };
+        let listed = Listed(fan.sets_along_lanes(&back)?);
+        if listed.union() == 0 {
+            return Some(0);
+        }
+        // `Scene::occluded`'s ray: the segment's unit direction, its length the reach.
+        let len = (v.x * v.x + v.y * v.y + v.z * v.z).sqrt();
+        if len.lt(avx2.splat(1e-12)).any() {
+            return None;
+        }
+        let d = V4 {
+            x: v.x / len,
+            y: v.y / len,
+            z: v.z / len,
+        };
+        let (inv, whole) = (inverse_lanes(&v), avx2.splat(1.0));
+        let (mut rest, mut occluded) = (listed.union(), 0);
+        while rest != 0 {
+            let i = rest.trailing_zeros();
+            rest &= rest - 1;
+            let met = self.bounds[i as usize].meets_lanes(&o, &inv, whole).bits();
+            let tried = listed.lanes_of(i) & met;
+            if tried != 0 {
+                occluded |= self.stops_lanes(i, &o, &d, len, tried)?;
+            }
+        }
+        Some(occluded)
     }
 }
