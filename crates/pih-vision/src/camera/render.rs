@@ -423,12 +423,12 @@ fn flat_subsamples(
     None
 }
 
-/// Which pixels sit on an edge: a 4-neighbour shows another surface or a clearly different
-/// radiance. The test of a pair of neighbours is symmetric (bit for bit: a − b = −(b − a) and
-/// a + b = b + a), so each pair is tested once and marks both. Each test runs over a whole row
+/// Which pixels sit on an edge (`id`: the surface id of each pixel of `raw`): a 4-neighbour shows
+/// another surface or a clearly different radiance. The test of a pair of neighbours is symmetric
+/// (bit for bit: a − b = −(b − a) and a + b = b + a), so each pair is tested once and marks both. Each test runs over a whole row
 /// (the pairs along it, then the pairs down to the next), which the compiler can do several
 /// pixels at a time.
-fn edges(raw: &[Raw], w: usize, h: usize) -> Vec<bool> {
+fn edges(raw: &[Raw], id: &[u32], w: usize, h: usize) -> Vec<bool> {
     let lum: Vec<f32> = raw
         .iter()
         .map(|q| {
@@ -436,7 +436,6 @@ fn edges(raw: &[Raw], w: usize, h: usize) -> Vec<bool> {
             c[0] + c[1] + c[2]
         })
         .collect();
-    let id: Vec<u32> = raw.iter().map(|q| q.id).collect();
     // Pixel a against the pixel b after it (to its right or below it).
     let differs = |(ia, la): (&u32, &f32), (ib, lb): (&u32, &f32)| {
         (ib != ia) | ((lb - la).abs() > 0.03 * (lb + la).max(0.05))
@@ -538,8 +537,8 @@ fn render_with<R: Rng + ?Sized>(camera: &Camera, scene: &Scene, rng: &mut R, wid
     // Edge pixels (other surface or contrast beside them) average 3×3 rays instead of one, in
     // place: a subsample casts its own ray and reads no other pixel; the centre one's ray is the
     // pixel's own, already cast.
-    let edge = edges(&raw, w, h);
     let ids: Vec<u32> = raw.iter().map(|q| q.id).collect();
+    let edge = edges(&raw, &ids, w, h);
     raw.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
         let marks = &edge[v * w..(v + 1) * w];
         supersample_row(camera, scene, v, row, marks, &ids, &partner, d_ref, wide);
@@ -659,7 +658,8 @@ mod tests {
                     raw[j].id != raw[i].id
                         || (lum(j) - lum(i)).abs() > 0.03 * (lum(j) + lum(i)).max(0.05)
                 };
-                let edge = edges(&raw, w, h);
+                let ids: Vec<u32> = raw.iter().map(|q| q.id).collect();
+                let edge = edges(&raw, &ids, w, h);
                 let clean: Vec<f32> = raw.iter().map(|p| p.depth).collect();
                 let jumps = depth_jumps(&clean, w, h, jump);
                 for i in 0..w * h {
