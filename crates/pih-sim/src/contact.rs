@@ -162,6 +162,145 @@ struct Candidates {
     far: f64,
     /// Pose (p, R) at the last evaluation; absent before the first.
     last: Option<(Vector3<f64>, Matrix3<f64>)>,
+    /// `surface` four at a time, field by field, for the wide build (empty in the scalar one).
+    #[cfg(target_arch = "x86_64")]
+    surface_quads: Vec<SurfaceQuad>,
+    /// `edges` four at a time, field by field, for the wide build (empty in the scalar one).
+    #[cfg(target_arch = "x86_64")]
+    edge_quads: Vec<EdgeQuad>,
+}
+
+/// Four candidates of the peg's surface, field by field (P, m): what the wide build loads for
+/// them, laid out so that each field of the four is one load. Lanes past `len` repeat the last
+/// candidate; whatever they compute is masked out.
+#[cfg(target_arch = "x86_64")]
+#[derive(Debug, Clone, Copy)]
+struct SurfaceQuad {
+    /// The samples' indices, which are also their stick states'.
+    index: [usize; LANES],
+    /// Number of candidates in the quad, 1 to 4.
+    len: usize,
+    /// Positions, P, m: x, y and z of the four.
+    position: [[f64; LANES]; 3],
+    /// Outward unit normals, P.
+    normal: [[f64; LANES]; 3],
+    /// Footprint radii, m.
+    footprint: [f64; LANES],
+    /// Areas, m².
+    area: [f64; LANES],
+    /// The samples' stick states while the list lasts.
+    sticks: StickLanes,
+}
+
+/// Four samples' stick states ([`Stick`]), field by field: the wide build keeps the candidates'
+/// here while the list lasts, and puts them back before it gathers the next.
+#[cfg(target_arch = "x86_64")]
+#[derive(Debug, Clone, Copy)]
+struct StickLanes {
+    /// Tangential elastic displacements, W, m: x, y and z of the four.
+    anchor: [[f64; LANES]; 3],
+    /// Steps at which the samples were last in contact.
+    last_contact: [u64; LANES],
+}
+
+#[cfg(target_arch = "x86_64")]
+impl StickLanes {
+    /// The stick states `sticks[i]` of the indices `index`.
+    fn new(sticks: &[Stick], index: [usize; LANES]) -> Self {
+        let anchor = |c: fn(&Vector3<f64>) -> f64| index.map(|i| c(&sticks[i].anchor));
+        Self {
+            anchor: [anchor(|a| a.x), anchor(|a| a.y), anchor(|a| a.z)],
+            last_contact: index.map(|i| sticks[i].last_contact),
+        }
+    }
+
+    /// Writes the first `len` lanes back to `sticks[index[l]]`.
+    fn put_back(&self, sticks: &mut [Stick], index: [usize; LANES], len: usize) {
+        for (l, &i) in index.iter().enumerate().take(len) {
+            sticks[i] = Stick {
+                anchor: Vector3::new(self.anchor[0][l], self.anchor[1][l], self.anchor[2][l]),
+                last_contact: self.last_contact[l],
+            };
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl SurfaceQuad {
+    /// The quad of the candidates `chunk` (one to four indices into `samples`, and into
+    /// `sticks`).
+    fn new(samples: &[SurfaceSample], sticks: &[Stick], chunk: &[u32]) -> Self {
+        let index: [usize; LANES] = std::array::from_fn(|l| chunk[l.min(chunk.len() - 1)] as usize);
+        let field = |f: fn(&SurfaceSample) -> f64| index.map(|i| f(&samples[i]));
+        Self {
+            index,
+            len: chunk.len(),
+            position: [
+                field(|s| s.position.x),
+                field(|s| s.position.y),
+                field(|s| s.position.z),
+            ],
+            normal: [
+                field(|s| s.normal.x),
+                field(|s| s.normal.y),
+                field(|s| s.normal.z),
+            ],
+            footprint: field(|s| s.footprint),
+            area: field(|s| s.area),
+            sticks: StickLanes::new(sticks, index),
+        }
+    }
+}
+
+/// Four candidates of the fixture's edges, field by field (W, m), as [`SurfaceQuad`] holds the
+/// peg's.
+#[cfg(target_arch = "x86_64")]
+#[derive(Debug, Clone, Copy)]
+struct EdgeQuad {
+    /// The samples' indices into the model's edges.
+    index: [usize; LANES],
+    /// Number of candidates in the quad, 1 to 4.
+    len: usize,
+    /// Points on the spines, W, m.
+    position: [[f64; LANES]; 3],
+    /// Fillet radii, m.
+    radius: [f64; LANES],
+    /// Lengths of edge the samples stand for, m.
+    length: [f64; LANES],
+    /// The two faces' outward unit normals, W.
+    normals: [[[f64; LANES]; 3]; 2],
+    /// The samples' stick states while the list lasts (the model's, from `offset` on).
+    sticks: StickLanes,
+}
+
+#[cfg(target_arch = "x86_64")]
+impl EdgeQuad {
+    /// The quad of the candidates `chunk` (one to four indices into `edges`), whose stick states
+    /// are `sticks[offset + index]`.
+    fn new(edges: &[EdgeSample], sticks: &[Stick], offset: usize, chunk: &[u32]) -> Self {
+        let index: [usize; LANES] = std::array::from_fn(|l| chunk[l.min(chunk.len() - 1)] as usize);
+        let field = |f: &dyn Fn(&EdgeSample) -> f64| index.map(|i| f(&edges[i]));
+        let normal = |k: usize| {
+            [
+                field(&|e| e.normals[k].x),
+                field(&|e| e.normals[k].y),
+                field(&|e| e.normals[k].z),
+            ]
+        };
+        Self {
+            index,
+            len: chunk.len(),
+            position: [
+                field(&|e| e.position.x),
+                field(&|e| e.position.y),
+                field(&|e| e.position.z),
+            ],
+            radius: field(&|e| e.radius),
+            length: field(&|e| e.length),
+            normals: [normal(0), normal(1)],
+            sticks: StickLanes::new(sticks, index.map(|i| offset + i)),
+        }
+    }
 }
 
 impl Candidates {
@@ -174,6 +313,10 @@ impl Candidates {
             shift: 0.0,
             far: 0.0,
             last: None,
+            #[cfg(target_arch = "x86_64")]
+            surface_quads: Vec::with_capacity(surface.div_ceil(LANES)),
+            #[cfg(target_arch = "x86_64")]
+            edge_quads: Vec::with_capacity(edges.div_ceil(LANES)),
         }
     }
 
@@ -568,16 +711,8 @@ impl ContactModel {
         let kt_ratio = self.params.tangential_ratio;
         let top_reach = avx2.splat(fixture.top() + reach);
         let zero = avx2.splat(0.0);
-        for chunk in self.candidates.surface.chunks(LANES) {
-            let index: [usize; LANES] =
-                std::array::from_fn(|l| chunk[l.min(chunk.len() - 1)] as usize);
-            let samples = &self.surface.samples;
-            let field = |f: fn(&SurfaceSample) -> f64| avx2.lanes(index.map(|i| f(&samples[i])));
-            let position = V4 {
-                x: field(|s| s.position.x),
-                y: field(|s| s.position.y),
-                z: field(|s| s.position.z),
-            };
+        for quad in &mut self.candidates.surface_quads {
+            let position = V4::load(avx2, &quad.position);
             let r = V4::transformed(rm, &position);
             let x = V4 {
                 x: r.x + p.x,
@@ -588,13 +723,8 @@ impl ContactModel {
             if !below.any() {
                 continue;
             }
-            let normal = V4 {
-                x: field(|s| s.normal.x),
-                y: field(|s| s.normal.y),
-                z: field(|s| s.normal.z),
-            };
-            let normal = V4::transformed(rm, &normal);
-            let pen = fixture.contact_lanes(&x, &normal, field(|s| s.footprint), reach);
+            let normal = V4::transformed(rm, &V4::load(avx2, &quad.normal));
+            let pen = fixture.contact_lanes(&x, &normal, avx2.lanes(quad.footprint), reach);
             let n = pen.normal;
             // vi = v + w × r and rate = -vi · n, in nalgebra's order of operations.
             let vi = V4 {
@@ -609,7 +739,7 @@ impl ContactModel {
             if touch == 0 {
                 continue;
             }
-            let k = field(|s| s.area) * kf * pen.coverage;
+            let k = avx2.lanes(quad.area) * kf * pen.coverage;
             let pressed = depth.gt(zero);
             let damped = rate * damping + 1.0;
             let f = k * depth * damped;
@@ -620,18 +750,9 @@ impl ContactModel {
                 k_t: F4::select(pressed, k * kt_ratio, zero),
                 energy: F4::select(pressed, k * 0.5 * depth * depth, zero),
             };
-            let live = touch & ((1 << chunk.len()) - 1);
+            let live = touch & ((1 << quad.len) - 1);
             let terms = Terms { r, n, vi, law };
-            add_lanes::<ENERGY>(
-                sums,
-                &mut self.sticks,
-                index,
-                live,
-                step,
-                friction,
-                &terms,
-                h_prev,
-            );
+            add_lanes::<ENERGY>(sums, &mut quad.sticks, live, step, friction, &terms, h_prev);
         }
     }
 
@@ -652,31 +773,22 @@ impl ContactModel {
         let (step, friction) = (self.step, self.params.friction);
         let (kf, damping) = (self.params.foundation_modulus, self.params.damping);
         let kt_ratio = self.params.tangential_ratio;
-        let offset = self.surface.samples.len();
         let zero = avx2.splat(0.0);
-        for chunk in self.candidates.edges.chunks(LANES) {
-            let index: [usize; LANES] =
-                std::array::from_fn(|l| chunk[l.min(chunk.len() - 1)] as usize);
-            let edges = &self.edges;
-            let field = |f: fn(&EdgeSample) -> f64| avx2.lanes(index.map(|i| f(&edges[i])));
-            let position = V4 {
-                x: field(|e| e.position.x),
-                y: field(|e| e.position.y),
-                z: field(|e| e.position.z),
-            };
+        for quad in &mut self.candidates.edge_quads {
+            let position = V4::load(avx2, &quad.position);
             let offset_o = V4 {
                 x: position.x - p.x,
                 y: position.y - p.y,
                 z: position.z - p.z,
             };
             let x = V4::transformed(&rt, &offset_o);
-            let radius = field(|e| e.radius);
+            let radius = avx2.lanes(quad.radius);
             // Below the tip's plane, or wide of the side: clear of the peg.
             let clear =
                 x.z.le(-radius)
                     .or((x.x * x.x + x.y * x.y).ge(avx2.splat(self.clear_radius2)))
                     .or(self.shape.distance_bound_lanes(&x).ge(radius));
-            let live = (1u32 << chunk.len()) - 1;
+            let live = (1u32 << quad.len) - 1;
             if clear.bits() & live == live {
                 continue;
             }
@@ -689,16 +801,8 @@ impl ContactModel {
             };
             // The fillet meets the peg along -g; that must be one of the fillet's own normals,
             // not one of the faces it joins (those contacts belong to the surface samples).
-            let na = V4 {
-                x: field(|e| e.normals[0].x),
-                y: field(|e| e.normals[0].y),
-                z: field(|e| e.normals[0].z),
-            };
-            let nb = V4 {
-                x: field(|e| e.normals[1].x),
-                y: field(|e| e.normals[1].y),
-                z: field(|e| e.normals[1].z),
-            };
+            let na = V4::load(avx2, &quad.normals[0]);
+            let nb = V4::load(avx2, &quad.normals[1]);
             let spine = na.cross(&nb);
             let between = na
                 .cross(&n)
@@ -723,7 +827,7 @@ impl ContactModel {
             };
             let rate = -(vi.x * n.x + vi.y * n.y + vi.z * n.z);
             let width = (radius * 2.0 * depth).sqrt();
-            let length = field(|e| e.length);
+            let length = avx2.lanes(quad.length);
             let q = avx2.splat(4.0 / 3.0 * kf) * depth * width * length;
             let k_n = avx2.splat(2.0 * kf) * width * length;
             let damped = rate * damping + 1.0;
@@ -735,12 +839,10 @@ impl ContactModel {
                 k_t: k_n * kt_ratio,
                 energy: q * 0.4 * depth,
             };
-            let sticks = index.map(|i| offset + i);
             let terms = Terms { r, n, vi, law };
             add_lanes::<ENERGY>(
                 sums,
-                &mut self.sticks,
-                sticks,
+                &mut quad.sticks,
                 touch,
                 step,
                 friction,
@@ -763,6 +865,8 @@ impl ContactModel {
         reach: f64,
     ) {
         let margin = reach + GATHER_MARGIN;
+        #[cfg(target_arch = "x86_64")]
+        self.put_back_sticks();
         let list = &mut self.candidates;
         list.surface.clear();
         list.edges.clear();
@@ -834,6 +938,46 @@ impl ContactModel {
             }
         }
         list.far = far;
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2.is_some() {
+            let (samples, sticks) = (&self.surface.samples, &self.sticks);
+            list.surface_quads.extend(
+                list.surface
+                    .chunks(LANES)
+                    .map(|chunk| SurfaceQuad::new(samples, sticks, chunk)),
+            );
+            let (edges, offset) = (&self.edges, samples.len());
+            list.edge_quads.extend(
+                list.edges
+                    .chunks(LANES)
+                    .map(|chunk| EdgeQuad::new(edges, sticks, offset, chunk)),
+            );
+        }
+    }
+
+    /// Writes the stick states the wide build keeps in the candidates' quads back to the
+    /// model's, and empties the quads.
+    #[cfg(target_arch = "x86_64")]
+    fn put_back_sticks(&mut self) {
+        let list = &mut self.candidates;
+        for quad in list.surface_quads.drain(..) {
+            quad.sticks.put_back(&mut self.sticks, quad.index, quad.len);
+        }
+        let offset = self.surface.samples.len();
+        for quad in list.edge_quads.drain(..) {
+            let index = quad.index.map(|i| offset + i);
+            quad.sticks.put_back(&mut self.sticks, index, quad.len);
+        }
+    }
+
+    /// Every sample's stick state as it stands (surface samples, then edge samples): the
+    /// model's, with those the wide build holds in its quads put back.
+    #[cfg(test)]
+    fn stick_states(&self) -> Vec<Stick> {
+        let mut model = self.clone();
+        #[cfg(target_arch = "x86_64")]
+        model.put_back_sticks();
+        model.sticks
     }
 }
 
@@ -1011,16 +1155,16 @@ struct Terms {
     law: LawLanes,
 }
 
-/// [`add`] for the samples of the lanes whose bits are set in `live` (the others bring nothing),
-/// whose stick states are `sticks[stick[l]]`. Each stick state gets the scalar operations in their
-/// order, so it holds the scalar build's bits; the sums are added lane by lane.
+/// [`add`] for the samples of the lanes whose bits are set in `live` (the others bring nothing and
+/// keep their stick states), whose stick states are `sticks`. Each stick state gets the scalar
+/// operations in their order, so it holds the scalar build's bits; the sums are added lane by
+/// lane.
 #[cfg(target_arch = "x86_64")]
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn add_lanes<const ENERGY: bool>(
     sums: &mut LaneSums,
-    sticks: &mut [Stick],
-    stick: [usize; LANES],
+    sticks: &mut StickLanes,
     live: u32,
     step: u64,
     friction: f64,
@@ -1048,14 +1192,13 @@ fn add_lanes<const ENERGY: bool>(
     let k_n = F4::select(kept, law.k_n, zero);
     let k_t = F4::select(on, law.k_t, zero);
 
-    let last = stick.map(|i| sticks[i].last_contact);
-    let carried = on.and(avx2.equal_u64(last, step - 1));
-    let anchor = |c: fn(&Vector3<f64>) -> f64| avx2.lanes(stick.map(|i| c(&sticks[i].anchor)));
+    let carried = on.and(avx2.equal_u64(sticks.last_contact, step - 1));
+    let anchor = V4::load(avx2, &sticks.anchor);
     let moved = vi.scale(avx2.splat(h_prev));
     let carried_u = V4 {
-        x: anchor(|a| a.x) + moved.x,
-        y: anchor(|a| a.y) + moved.y,
-        z: anchor(|a| a.z) + moved.z,
+        x: anchor.x + moved.x,
+        y: anchor.y + moved.y,
+        z: anchor.z + moved.z,
     };
     let u = V4::select(carried, &carried_u, &none);
     let normal_part = n.scale(n.dot(&u));
@@ -1086,11 +1229,12 @@ fn add_lanes<const ENERGY: bool>(
     } else {
         (f_t, u)
     };
-    let held = u.to_lanes();
-    for l in (0..LANES).filter(|l| live & (1 << l) != 0) {
-        let s = &mut sticks[stick[l]];
-        s.anchor = held[l];
-        s.last_contact = step;
+    let held = V4::select(on, &u, &anchor);
+    sticks.anchor = [held.x.to_array(), held.y.to_array(), held.z.to_array()];
+    for (l, last) in sticks.last_contact.iter_mut().enumerate() {
+        if live & (1 << l) != 0 {
+            *last = step;
+        }
     }
 
     let pressing = n.scale(f_n);
@@ -1285,13 +1429,14 @@ mod tests {
                     assert_eq!(three, four, "scalar build: {context}");
                     assert_close(&one, &two, e1, e2, &format!("wide build: {context}"));
                     assert_close(&one, &three, e1, e3, &format!("wide and scalar: {context}"));
-                    for (a, b) in narrow.sticks.iter().zip(&kept.sticks) {
+                    let (wide_sticks, narrow_sticks) = (kept.stick_states(), narrow.stick_states());
+                    for (a, b) in narrow_sticks.iter().zip(&wide_sticks) {
                         assert_eq!(a.last_contact, b.last_contact, "{context}");
                         assert_eq!(a.anchor, b.anchor, "stick state, {context}");
                     }
                     gathers += usize::from(kept.candidates.travel == 0.0);
                     touching += usize::from(one.active > 0);
-                    let edges = &kept.sticks[kept.surface.samples.len()..];
+                    let edges = &wide_sticks[kept.surface.samples.len()..];
                     edged += usize::from(edges.iter().any(|s| s.last_contact == kept.step));
                     steps += 1;
                 }

@@ -265,6 +265,16 @@ impl Not for B4 {
 }
 
 impl V4 {
+    /// The vectors whose x, y and z components are `c[0]`, `c[1]` and `c[2]`, lane by lane.
+    #[inline(always)]
+    pub fn load(avx2: Avx2, c: &[[f64; LANES]; 3]) -> V4 {
+        V4 {
+            x: avx2.lanes(c[0]),
+            y: avx2.lanes(c[1]),
+            z: avx2.lanes(c[2]),
+        }
+    }
+
     /// Each lane's `M v` for one 3×3 matrix `m`, in the scalar product's order
     /// ((m₁₁ x + m₁₂ y) + m₁₃ z).
     #[inline(always)]
