@@ -368,6 +368,9 @@ pub struct ContactModel {
     /// The processor's AVX2, where it has it: the integral then runs its wide build.
     #[cfg(target_arch = "x86_64")]
     avx2: Option<Avx2>,
+    /// The wide build's quads that touch at this step, surface's first; room for every quad.
+    #[cfg(target_arch = "x86_64")]
+    touching: Vec<Touching>,
 }
 
 impl ContactModel {
@@ -412,6 +415,8 @@ impl ContactModel {
             .map(|s| s.position.coords.norm())
             .fold(0.0, f64::max);
         let candidates = Candidates::new(surface.samples.len(), edges.len());
+        #[cfg(target_arch = "x86_64")]
+        let quads = surface.samples.len().div_ceil(LANES) + edges.len().div_ceil(LANES);
         Self {
             surface,
             shape,
@@ -427,6 +432,8 @@ impl ContactModel {
             candidates,
             #[cfg(target_arch = "x86_64")]
             avx2: Avx2::detect(),
+            #[cfg(target_arch = "x86_64")]
+            touching: Vec::with_capacity(quads),
         }
     }
 
@@ -554,9 +561,24 @@ impl ContactModel {
                     h,
                     reach,
                 };
+                // First every quad's terms, then their stick states and sums: two short loops,
+                // whose iterations the processor overlaps, in place of one long one.
+                self.touching.clear();
+                self.surface_lanes::<F>(avx2, fixture, &motion);
+                let surface = self.touching.len();
+                self.edge_lanes(avx2, &motion);
                 let mut lanes = LaneSums::new(avx2);
-                self.surface_lanes::<ENERGY, F>(avx2, fixture, &motion, &mut lanes, h_prev);
-                self.edge_lanes::<ENERGY>(avx2, &motion, &mut lanes, h_prev);
+                let quads = &mut self.candidates;
+                for (k, t) in self.touching.iter().enumerate() {
+                    let sticks = if k < surface {
+                        &mut quads.surface_quads[t.quad].sticks
+                    } else {
+                        &mut quads.edge_quads[t.quad].sticks
+                    };
+                    add_lanes::<ENERGY>(
+                        &mut lanes, sticks, t.live, step, friction, &t.terms, h_prev,
+                    );
+                }
                 sums = lanes.total();
                 true
             }
@@ -690,14 +712,7 @@ impl ContactModel {
     /// the step, stick states and sums ([`add_lanes`]), all in lanes.
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
-    fn surface_lanes<const ENERGY: bool, F: Fixture + ?Sized>(
-        &mut self,
-        avx2: Avx2,
-        fixture: &F,
-        motion: &Motion<'_>,
-        sums: &mut LaneSums,
-        h_prev: f64,
-    ) {
+    fn surface_lanes<F: Fixture + ?Sized>(&mut self, avx2: Avx2, fixture: &F, motion: &Motion<'_>) {
         let Motion {
             p,
             rm,
@@ -706,12 +721,11 @@ impl ContactModel {
             h,
             reach,
         } = *motion;
-        let (step, friction) = (self.step, self.params.friction);
         let (kf, damping) = (self.params.foundation_modulus, self.params.damping);
         let kt_ratio = self.params.tangential_ratio;
         let top_reach = avx2.splat(fixture.top() + reach);
         let zero = avx2.splat(0.0);
-        for quad in &mut self.candidates.surface_quads {
+        for (index, quad) in self.candidates.surface_quads.iter().enumerate() {
             let position = V4::load(avx2, &quad.position);
             let r = V4::transformed(rm, &position);
             let x = V4 {
@@ -750,9 +764,11 @@ impl ContactModel {
                 k_t: F4::select(pressed, k * kt_ratio, zero),
                 energy: F4::select(pressed, k * 0.5 * depth * depth, zero),
             };
-            let live = touch & ((1 << quad.len) - 1);
-            let terms = Terms { r, n, vi, law };
-            add_lanes::<ENERGY>(sums, &mut quad.sticks, live, step, friction, &terms, h_prev);
+            self.touching.push(Touching {
+                quad: index,
+                live: touch & ((1 << quad.len) - 1),
+                terms: Terms { r, n, vi, law },
+            });
         }
     }
 
@@ -761,20 +777,13 @@ impl ContactModel {
     /// samples in contact, stick states and sums ([`add_lanes`]), all in lanes.
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
-    fn edge_lanes<const ENERGY: bool>(
-        &mut self,
-        avx2: Avx2,
-        motion: &Motion<'_>,
-        sums: &mut LaneSums,
-        h_prev: f64,
-    ) {
+    fn edge_lanes(&mut self, avx2: Avx2, motion: &Motion<'_>) {
         let Motion { p, rm, v, w, .. } = *motion;
         let rt = rm.transpose();
-        let (step, friction) = (self.step, self.params.friction);
         let (kf, damping) = (self.params.foundation_modulus, self.params.damping);
         let kt_ratio = self.params.tangential_ratio;
         let zero = avx2.splat(0.0);
-        for quad in &mut self.candidates.edge_quads {
+        for (index, quad) in self.candidates.edge_quads.iter().enumerate() {
             let position = V4::load(avx2, &quad.position);
             let offset_o = V4 {
                 x: position.x - p.x,
@@ -839,16 +848,11 @@ impl ContactModel {
                 k_t: k_n * kt_ratio,
                 energy: q * 0.4 * depth,
             };
-            let terms = Terms { r, n, vi, law };
-            add_lanes::<ENERGY>(
-                sums,
-                &mut quad.sticks,
-                touch,
-                step,
-                friction,
-                &terms,
-                h_prev,
-            );
+            self.touching.push(Touching {
+                quad: index,
+                live: touch,
+                terms: Terms { r, n, vi, law },
+            });
         }
     }
 
@@ -1137,6 +1141,7 @@ impl LaneSums {
 
 /// Four samples' normal laws ([`NormalLaw`]), one a lane.
 #[cfg(target_arch = "x86_64")]
+#[derive(Debug, Clone, Copy)]
 struct LawLanes {
     f_n: F4,
     f_lin: F4,
@@ -1148,11 +1153,24 @@ struct LawLanes {
 /// What four samples bring to the sums, one a lane: lever arms r from O, contact normals n and
 /// contact point velocities (W, m, 1, m/s), and normal laws.
 #[cfg(target_arch = "x86_64")]
+#[derive(Debug, Clone, Copy)]
 struct Terms {
     r: V4,
     n: V4,
     vi: V4,
     law: LawLanes,
+}
+
+/// A quad of candidates that touch or may in the step, with what they bring to the sums: the
+/// first pass of the wide build finds them, the second adds them up.
+#[cfg(target_arch = "x86_64")]
+#[derive(Debug, Clone, Copy)]
+struct Touching {
+    /// Index of the quad among the surface's quads, or among the edges' after the surface's.
+    quad: usize,
+    /// Lanes whose samples bring anything (bit l for lane l).
+    live: u32,
+    terms: Terms,
 }
 
 /// [`add`] for the samples of the lanes whose bits are set in `live` (the others bring nothing and
