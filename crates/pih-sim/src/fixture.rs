@@ -433,15 +433,17 @@ impl Fixture for HolePlate {
         // The profile's search is most of the query's work; a group whose lanes all rest on the
         // top face, lie over the opening or are out of reach returns without it.
         let profiled = live.and(face.not()).and(opening.not()).and(bore.not());
-        let (d, gx, gy, fillet) = if profiled.any() {
-            self.profile_distance_lanes(rho, p.z)
+        let (d, gx, gy, fillet, ux, uy) = if profiled.any() {
+            let (d, gx, gy, fillet) = self.profile_distance_lanes(rho, p.z);
+            let off_axis = rho.gt(avx2.splat(1e-12));
+            let ux = F4::select(off_axis, dx / rho, avx2.splat(1.0));
+            let uy = F4::select(off_axis, dy / rho, zero);
+            (d, gx, gy, fillet, ux, uy)
         } else {
-            (reach4, zero, avx2.splat(1.0), avx2.truth(false))
+            let one = avx2.splat(1.0);
+            (reach4, zero, one, avx2.truth(false), one, zero)
         };
         let profile = profiled.and(d.ge(reach4).or(fillet).not());
-        let off_axis = rho.gt(avx2.splat(1e-12));
-        let ux = F4::select(off_axis, dx / rho, avx2.splat(1.0));
-        let uy = F4::select(off_axis, dy / rho, zero);
         Penetrations {
             hit: live.and(face.or(profile)),
             depth: F4::select(face, -p.z, -d),
