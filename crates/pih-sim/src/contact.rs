@@ -23,7 +23,11 @@
 //! same terms in another order of addition, so the wide build's loads are the scalar build's to
 //! rounding (a few units in the last place), not bit for bit. Results are therefore the same
 //! bits on every run on one machine, whatever the thread count, but may differ in their last bits
-//! between a processor with AVX2 and one without.
+//! between a processor with AVX2 and one without. The wide build keeps its candidates in quads,
+//! field by field, stick states included, and takes them in two loops: each quad's transform,
+//! query and normal law first, then the stick states and sums of the quads that touch. A single
+//! loop was longer than the processor looks ahead, so the quads' chains of square roots and
+//! divisions ran one after another.
 //!
 //! Most samples are far from contact most of the time, and a control step moves the peg by
 //! micrometres. The model therefore keeps a list of the samples that could touch before the peg
@@ -978,10 +982,14 @@ impl ContactModel {
     /// model's, with those the wide build holds in its quads put back.
     #[cfg(test)]
     fn stick_states(&self) -> Vec<Stick> {
-        let mut model = self.clone();
         #[cfg(target_arch = "x86_64")]
-        model.put_back_sticks();
-        model.sticks
+        {
+            let mut model = self.clone();
+            model.put_back_sticks();
+            model.sticks
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        self.sticks.clone()
     }
 }
 
