@@ -152,8 +152,8 @@ fn trace_pixel(
 }
 
 /// One row `v` of primary rays: four pixels at a time where the processor has AVX2 and the four
-/// see only one flat face (the table, or the fixture's top), one at a time elsewhere. Either way
-/// the same bits.
+/// see only one flat face (the table, the fixture's top or a cylinder's top), one at a time
+/// elsewhere. Either way the same bits.
 fn trace_row(
     camera: &Camera,
     scene: &PreparedScene,
@@ -204,9 +204,9 @@ fn trace_row_avx2(
     }
 }
 
-/// [`trace_pixel`] of four pixels (u[l], v) that see one flat face (the table, or the fixture's
-/// top) and nothing else, with nothing but the fixture that may stand between their points and
-/// the light or the stereo partner, lane by lane its operations in its order (the face's normal
+/// [`trace_pixel`] of four pixels (u[l], v) that see one flat face (the table, the fixture's top
+/// or a cylinder's top) and nothing else, and whose shadow tests toward the light and the stereo
+/// partner the lanes decide, lane by lane its operations in its order (the face's normal
 /// is +z); `None` for any other four, which take the scalar path. Without `DEPTH` only the
 /// radiance is worked out (the depth is left 0, and the partner's shadow test is not run).
 #[cfg(target_arch = "x86_64")]
@@ -682,8 +682,8 @@ mod tests {
 
     /// The flat faces' pixels four at a time give the frame of one at a time, byte for byte and
     /// bit for bit, in plain and cluttered scenes; each group of four gives the four pixels' own
-    /// values, on the table and on the fixture's top, in light and in the fixture's shadow; and
-    /// most of a frame does go four at a time.
+    /// values, on the table, the fixture's top and the cylinders' tops, in light and in the
+    /// fixture's shadow; and most of a frame does go four at a time.
     #[test]
     fn the_wide_flat_pixels_give_the_same_frames() {
         let camera = CameraParams::default().camera().unwrap();
@@ -708,6 +708,7 @@ mod tests {
             let partner = camera.position().coords
                 + camera.rotation() * Vector3::new(noise.baseline_m, 0.0, 0.0);
             let (mut wide, mut groups, mut tops, mut dark, mut hidden) = (0, 0, 0, 0, 0);
+            let mut raised = 0;
             for params in [SceneParams::default(), SceneParams::hard()] {
                 for _ in 0..2 {
                     let scene = Scene::random(&params, &mut scenes).unwrap();
@@ -727,6 +728,7 @@ mod tests {
                             let Some(four) = four else { continue };
                             wide += 1;
                             tops += usize::from(four[0].id == 1);
+                            raised += usize::from(four[0].id > 1000);
                             for (px, &u) in four.iter().zip(&u) {
                                 let one = trace_pixel(&camera, &prepared, u, v, &partner, d_ref);
                                 let key = |r: &Raw| {
@@ -747,6 +749,11 @@ mod tests {
             // The fixture's top fills about a twentieth of the image; the fixture's shadow and
             // the partner's hidden side fall on the table.
             assert!(tops * 40 > groups, "{tops} of {groups} groups on the top");
+            // The cylinders' tops (screw heads, coins, cans) are smaller.
+            assert!(
+                raised * 100 > groups,
+                "{raised} of {groups} groups on cylinders' tops"
+            );
             assert!(dark > 100 && hidden > 100, "{dark} dark, {hidden} hidden");
             assert!(
                 wide * 2 > groups,

@@ -1,5 +1,5 @@
 //! Four camera rays at once, where the processor has AVX2, for pixels that see a flat face that
-//! looks up: the table, or the fixture's top away from its cuts and marks. Each answer is lane
+//! looks up: the table, the fixture's top away from its cuts and marks, or a cylinder's top. Each answer is lane
 //! by lane the bits of [`PreparedScene::cast_pixel`] and of the shadow tests; any four rays that
 //! might be answered otherwise are declined, and the caller casts them one at a time.
 //!
@@ -23,7 +23,7 @@ pub(crate) struct FlatLanes<'a> {
     pub albedo: [F4; 3],
     /// The face's material (its highlight).
     pub material: &'a Material,
-    /// The face's surface id: 0 the table, 1 the fixture's top.
+    /// The face's surface id: 0 the table, 1 the fixture's top, 1001 + 2k cylinder k's top.
     pub id: u32,
 }
 
@@ -57,9 +57,10 @@ impl Listed {
 
 impl<'a> PreparedScene<'a> {
     /// Four camera rays through image points (u[l], v) (pixels) that meet the table, or all four
-    /// the fixture's top, and nothing nearer: the points hit and their colours, lane by lane the
-    /// bits of [`Self::cast_pixel`] and `Table::hit_at`. `None` where any ray may meet anything
-    /// else, a cut or a mark, or its colour needs the scalar path.
+    /// the fixture's top, or all four one cylinder's top, and nothing nearer: the points hit and
+    /// their colours, lane by lane the bits of [`Self::cast_pixel`] and `Table::hit_at`. `None`
+    /// where any ray may meet anything else, a cut or a mark, or its colour needs the scalar
+    /// path.
     #[target_feature(enable = "avx2")]
     #[inline]
     pub(crate) fn flat_lanes(
@@ -100,9 +101,11 @@ impl<'a> PreparedScene<'a> {
             z: d.z * t + o.z,
         };
         // The fixture (number 0) is tried first, with the table's distance as the limit; the
-        // others, which must be missed, are tried at that limit, so also at the fixture's
-        // nearer hit.
+        // others are tried at that limit, so also at the fixture's nearer hit. They must be
+        // missed, but for one cylinder whose top all four meet: the only hit before the table,
+        // which the cast then takes.
         let (mut on_top, mut top) = (0, t);
+        let mut raised = None;
         if listed.union() != 0 {
             let eye = V4 {
                 x: avx2.splat(o.x),
@@ -122,10 +125,26 @@ impl<'a> PreparedScene<'a> {
                 if i == 0 {
                     let f = &self.scene.fixture;
                     (on_top, top) = f.top_lanes(&eye, &d, t, self.fixture_yaw, tried)?;
-                } else if self.stops_lanes(i, &eye, &d, t, tried)? != 0 {
-                    return None;
+                    continue;
+                }
+                match (self.stops_lanes(i, &eye, &d, t, tried)?, self.part(i)) {
+                    (0, _) => {}
+                    (0b1111, Part::Cylinder(k)) if raised.is_none() => {
+                        let c = &self.scene.cylinders[k];
+                        let (at_top, albedo) = c.top_lanes(&eye, &d, t)?;
+                        raised = Some((k, at_top, albedo));
+                    }
+                    _ => return None,
                 }
             }
+        }
+        if let Some((k, at_top, albedo)) = raised {
+            return (on_top == 0).then(|| FlatLanes {
+                p: at(at_top),
+                albedo,
+                material: &self.scene.cylinders[k].material,
+                id: 1001 + 2 * k as u32,
+            });
         }
         match on_top {
             0 => {
