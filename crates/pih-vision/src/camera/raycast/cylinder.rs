@@ -7,7 +7,7 @@ use super::local::clearly_beyond;
 use super::{EPS, Hit, Ray, RayCast};
 use crate::camera::scene::Cylinder;
 #[cfg(target_arch = "x86_64")]
-use pih_sim::lanes::{F4, V4};
+use pih_sim::lanes::{B4, F4, V4};
 
 impl RayCast for Cylinder {
     /// The nearer of the hits on the top (from above) and on the side (from outside).
@@ -63,29 +63,35 @@ impl RayCast for Cylinder {
 
 #[cfg(target_arch = "x86_64")]
 impl Cylinder {
-    /// Which of four rays from `o` along unit directions `d` (W) meet the cylinder within `t_max`
-    /// (m), as its cast finds: (bit l set where lane l's does, bit l set where lane l's needs
-    /// the scalar test: it comes down on the top's plane within a relative 1e-9 of the rim).
+    /// Four rays from `o` along unit directions `d` (W) against the top's plane, from above, as
+    /// the cast tests them: whether each comes down on it within `t_max` (m), the distance, and
+    /// the squared distance of the point from the axis (m²).
     #[target_feature(enable = "avx2")]
     #[inline]
-    pub(super) fn hits_lanes(&self, o: &V4, d: &V4, t_max: F4) -> (u32, u32) {
+    fn top_plane_lanes(&self, o: &V4, d: &V4, t_max: F4) -> (B4, F4, F4) {
         let avx2 = t_max.avx2();
-        let (cx, cy, r) = (self.centre_m[0], self.centre_m[1], self.radius_m);
         let top = self.base_z_m + self.height_m;
-        // The top, from above.
         let steep = d.z.gt(avx2.splat(1e-15)).or(d.z.lt(avx2.splat(-1e-15)));
         let t = (top - o.z) / d.z;
         let down = steep
             .and(t.gt(avx2.splat(EPS)))
             .and(t.le(t_max))
             .and(o.z.gt(avx2.splat(top)));
-        let (px, py) = (d.x * t + o.x - cx, d.y * t + o.y - cy);
-        let rr = px * px + py * py;
-        let beyond = rr.gt(avx2.splat(r * r * (1.0 + 1e-9)));
-        // Where `hypot` is surely within the radius too.
-        let within = rr.lt(avx2.splat(r * r * (1.0 - 1e-9)));
-        // The side, from outside.
-        let (ox, oy) = (o.x - cx, o.y - cy);
+        let (px, py) = (
+            d.x * t + o.x - self.centre_m[0],
+            d.y * t + o.y - self.centre_m[1],
+        );
+        (down, t, px * px + py * py)
+    }
+
+    /// Four rays against the side, from outside, as the cast tests them: whether each meets it
+    /// within `t_max` (m) between the base and the top, and the distance.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn side_lanes(&self, o: &V4, d: &V4, t_max: F4) -> (B4, F4) {
+        let avx2 = t_max.avx2();
+        let r = self.radius_m;
+        let (ox, oy) = (o.x - self.centre_m[0], o.y - self.centre_m[1]);
         let a = d.x * d.x + d.y * d.y;
         let b = 2.0 * (ox * d.x + oy * d.y);
         let c = ox * ox + oy * oy - r * r;
@@ -99,7 +105,23 @@ impl Cylinder {
             .and(s.gt(avx2.splat(EPS)))
             .and(s.le(t_max))
             .and(z.ge(avx2.splat(self.base_z_m)))
-            .and(z.le(avx2.splat(top)));
+            .and(z.le(avx2.splat(self.base_z_m + self.height_m)));
+        (side, s)
+    }
+
+    /// Which of four rays from `o` along unit directions `d` (W) meet the cylinder within `t_max`
+    /// (m), as its cast finds: (bit l set where lane l's does, bit l set where lane l's needs
+    /// the scalar test: it comes down on the top's plane within a relative 1e-9 of the rim).
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub(super) fn hits_lanes(&self, o: &V4, d: &V4, t_max: F4) -> (u32, u32) {
+        let avx2 = t_max.avx2();
+        let r2 = self.radius_m * self.radius_m;
+        let (down, _, rr) = self.top_plane_lanes(o, d, t_max);
+        let beyond = rr.gt(avx2.splat(r2 * (1.0 + 1e-9)));
+        // Where `hypot` is surely within the radius too.
+        let within = rr.lt(avx2.splat(r2 * (1.0 - 1e-9)));
+        let (side, _) = self.side_lanes(o, d, t_max);
         let hit = side.or(down.and(within));
         let unknown = down.and(!beyond).and(!within).and(!side);
         (hit.bits(), unknown.bits())
@@ -114,38 +136,14 @@ impl Cylinder {
     #[inline]
     pub(super) fn top_lanes(&self, o: &V4, d: &V4, t_max: F4) -> Option<(F4, [F4; 3])> {
         let avx2 = t_max.avx2();
-        let (cx, cy, r) = (self.centre_m[0], self.centre_m[1], self.radius_m);
-        let top = self.base_z_m + self.height_m;
-        let steep = d.z.gt(avx2.splat(1e-15)).or(d.z.lt(avx2.splat(-1e-15)));
-        let t = (top - o.z) / d.z;
-        let (px, py) = (d.x * t + o.x - cx, d.y * t + o.y - cy);
-        let rr = px * px + py * py;
-        let down = steep
-            .and(t.gt(avx2.splat(EPS)))
-            .and(t.le(t_max))
-            .and(o.z.gt(avx2.splat(top)))
-            .and(rr.lt(avx2.splat(r * r * (1.0 - 1e-9))));
-        if down.bits() != 0b1111 {
+        let r2 = self.radius_m * self.radius_m;
+        let (down, t, rr) = self.top_plane_lanes(o, d, t_max);
+        if down.and(rr.lt(avx2.splat(r2 * (1.0 - 1e-9)))).bits() != 0b1111 {
             return None;
         }
-        // The side, from outside, replaces the top only where it is nearer.
-        let (ox, oy) = (o.x - cx, o.y - cy);
-        let a = d.x * d.x + d.y * d.y;
-        let b = 2.0 * (ox * d.x + oy * d.y);
-        let c = ox * ox + oy * oy - r * r;
-        let disc = b * b - 4.0 * a * c;
-        let s = (-b - disc.sqrt()) / (2.0 * a);
-        let z = d.z * s + o.z;
-        let side = a
-            .gt(avx2.splat(1e-18))
-            .and(disc.ge(avx2.splat(0.0)))
-            .and(c.gt(avx2.splat(0.0)))
-            .and(s.gt(avx2.splat(EPS)))
-            .and(s.le(t_max))
-            .and(z.ge(avx2.splat(self.base_z_m)))
-            .and(z.le(avx2.splat(top)))
-            .and(s.lt(t));
-        if side.any() {
+        // The side replaces the top only where it is nearer.
+        let (side, s) = self.side_lanes(o, d, t_max);
+        if side.and(s.lt(t)).any() {
             return None;
         }
         let socket = self.socket_radius_m * self.socket_radius_m;
