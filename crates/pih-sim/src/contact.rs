@@ -711,9 +711,9 @@ impl ContactModel {
         (load, sums.energy)
     }
 
-    /// The peg-surface loop of [`Self::integrate_with`] four candidates at a time: positions,
-    /// normals, the fixture's queries, the normal laws, and for the samples that touch or may in
-    /// the step, stick states and sums ([`add_lanes`]), all in lanes.
+    /// The first pass of [`Self::integrate_with`] over the peg-surface quads: positions,
+    /// normals, the fixture's queries and the normal laws, all in lanes; each quad with a sample
+    /// that touches or may in the step goes into `touching`, for [`add_lanes`].
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
     fn surface_lanes<F: Fixture + ?Sized>(&mut self, avx2: Avx2, fixture: &F, motion: &Motion<'_>) {
@@ -776,9 +776,9 @@ impl ContactModel {
         }
     }
 
-    /// The fixture-edge loop of [`Self::integrate_with`] four candidates at a time: transforms,
-    /// culling, the peg's signed distance, the fillet's test, the line load, and for the edge
-    /// samples in contact, stick states and sums ([`add_lanes`]), all in lanes.
+    /// The first pass of [`Self::integrate_with`] over the fixture-edge quads: transforms,
+    /// culling, the peg's signed distance, the fillet's test and the line load, all in lanes;
+    /// each quad with a sample in contact goes into `touching`, for [`add_lanes`].
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
     fn edge_lanes(&mut self, avx2: Avx2, motion: &Motion<'_>) {
