@@ -1186,7 +1186,6 @@ struct Touching {
 /// operations in their order, so it holds the scalar build's bits; the sums are added lane by
 /// lane.
 #[cfg(target_arch = "x86_64")]
-#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn add_lanes<const ENERGY: bool>(
     sums: &mut LaneSums,
