@@ -113,6 +113,15 @@ pub fn write_json(path: &Path, value: &impl Serialize) -> Result<(), FileError> 
     })
 }
 
+/// Writes `value` as [`write_json`] does, byte for byte, but without waiting for the disk (see
+/// [`write_bytes_unsynced`]): a damaged file fails to parse.
+pub fn write_json_unsynced(path: &Path, value: &impl Serialize) -> Result<(), FileError> {
+    let mut bytes = serde_json::to_vec_pretty(value)
+        .map_err(|e| FileError::new("write", path, io::Error::other(e)))?;
+    bytes.push(b'\n');
+    write_bytes_unsynced(path, &bytes)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -143,6 +152,20 @@ mod tests {
         assert!(!temp_path(&path).exists());
         write_bytes_unsynced(&path, b"three").unwrap();
         assert_eq!(fs::read_to_string(&path).unwrap(), "three");
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn the_unsynced_json_is_the_synced_json_byte_for_byte() {
+        let dir = std::env::temp_dir().join(format!("pih-core-json-{}", std::process::id()));
+        create_dir(&dir).unwrap();
+        let value = serde_json::json!({"a": [1.5, -2e-9], "b": {"c": "d"}, "e": null});
+        let (synced, unsynced) = (dir.join("synced.json"), dir.join("unsynced.json"));
+        write_json(&synced, &value).unwrap();
+        write_json_unsynced(&unsynced, &value).unwrap();
+        let bytes = fs::read(&unsynced).unwrap();
+        assert_eq!(bytes, fs::read(&synced).unwrap());
+        assert_eq!(bytes.last(), Some(&b'\n'));
         fs::remove_dir_all(&dir).unwrap();
     }
 }
