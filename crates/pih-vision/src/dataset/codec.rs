@@ -75,12 +75,40 @@ pub fn encode_color_png(img: &RgbImage) -> Result<Vec<u8>, VisionError> {
     Ok(out)
 }
 
-/// `mm.round() as u16` for `mm` in (0, 65535.5), without the libm call `f64::round` is on
-/// x86-64's baseline: the integer part is exact there, and so is the fraction left over.
+/// `mm.round() as u16` for `mm` in [0, 65535.5), without the libm call `f64::round` is on
+/// x86-64's baseline: the integer part is exact there, and so is the fraction left over. Without
+/// a branch, so that the conversion runs several pixels at a time.
 #[inline]
 fn round_millimetres(mm: f64) -> u16 {
-    let whole = mm as u16;
-    whole + u16::from(mm - f64::from(whole) >= 0.5)
+    let whole = mm as u32;
+    (whole + u32::from(mm - f64::from(whole) >= 0.5)) as u16
+}
+
+/// The big-endian millimetres of `depth_m` (m) into `data`, two bytes a pixel: 0 where the depth
+/// is missing or beyond 65.535 m. Compiled for AVX2 too where the processor has it, where the
+/// conversion runs four pixels at a time; the same bytes either way.
+fn depth_bytes(depth_m: &[f32], data: &mut [u8]) {
+    #[inline(always)]
+    fn convert(depth_m: &[f32], data: &mut [u8]) {
+        // Written in place rather than pushed, so that the conversion runs several pixels at a time.
+        for (out, &d) in data.chunks_exact_mut(2).zip(depth_m) {
+            let mm = f64::from(d) / DEPTH_UNIT_M;
+            let stored = d.is_finite() && d > 0.0 && mm < 65535.5;
+            let v = round_millimetres(if stored { mm } else { 0.0 });
+            out.copy_from_slice(&v.to_be_bytes());
+        }
+    }
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn convert_avx2(depth_m: &[f32], data: &mut [u8]) {
+        convert(depth_m, data);
+    }
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor has AVX2.
+        return unsafe { convert_avx2(depth_m, data) };
+    }
+    convert(depth_m, data);
 }
 
 /// The 16-bit grey PNG bytes of a depth image (m; 0 = missing), in units of 1 mm, rounded;
@@ -92,17 +120,8 @@ pub fn encode_depth_png(depth_m: &[f32], width: u32, height: u32) -> Result<Vec<
             depth_m.len()
         )));
     }
-    // Written in place rather than pushed, so that the conversion runs several pixels at a time.
     let mut data = vec![0u8; depth_m.len() * 2];
-    for (out, &d) in data.chunks_exact_mut(2).zip(depth_m) {
-        let mm = f64::from(d) / DEPTH_UNIT_M;
-        let v = if d.is_finite() && d > 0.0 && mm < 65535.5 {
-            round_millimetres(mm)
-        } else {
-            0
-        };
-        out.copy_from_slice(&v.to_be_bytes());
-    }
+    depth_bytes(depth_m, &mut data);
     let mut out = Vec::new();
     {
         let mut enc = png::Encoder::new(&mut out, width, height);
@@ -308,7 +327,7 @@ mod tests {
     use rand::{RngExt, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
-    use super::round_millimetres;
+    use super::{DEPTH_UNIT_M, depth_bytes, round_millimetres};
 
     #[test]
     fn millimetres_round_as_f64_round_does() {
@@ -327,6 +346,37 @@ mod tests {
             if mm > 0.0 && mm < 65535.5 {
                 assert_eq!(round_millimetres(mm), mm.round() as u16, "{mm}");
             }
+        }
+    }
+
+    #[test]
+    fn depth_bytes_are_the_rounded_millimetres_or_zero() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let halves = (0..65536u32).map(|k| ((f64::from(k) + 0.5) * DEPTH_UNIT_M) as f32);
+        let edges = halves.flat_map(|x| [x, x.next_down(), x.next_up()]);
+        let random = (0..100_000).map(|_| rng.random_range(-1.0f32..70.0));
+        let odd = [
+            0.0,
+            -0.0,
+            f32::NAN,
+            f32::INFINITY,
+            -f32::INFINITY,
+            f32::MIN_POSITIVE,
+            1e-30,
+        ];
+        // An odd length, so that the wide build's remainder is covered too.
+        let depth: Vec<f32> = edges.chain(random).chain(odd).collect();
+        assert_eq!(depth.len() % 4, 3);
+        let mut data = vec![0u8; depth.len() * 2];
+        depth_bytes(&depth, &mut data);
+        for (&d, out) in depth.iter().zip(data.chunks_exact(2)) {
+            let mm = f64::from(d) / DEPTH_UNIT_M;
+            let want = if d > 0.0 && mm < 65535.5 {
+                mm.round() as u16
+            } else {
+                0
+            };
+            assert_eq!(u16::from_be_bytes([out[0], out[1]]), want, "{d}");
         }
     }
 }
