@@ -25,18 +25,57 @@ const CHUNK: usize = 1024;
 /// Partial sums of a dot product (the compiler turns them into vector registers).
 const LANES: usize = 8;
 
-/// `y += a·x` element by element.
-#[inline]
-fn axpy(y: &mut [f32], a: f32, x: &[f32]) {
+/// Defines `$name`, which runs `$body` (an `#[inline(always)]` function of the same signature)
+/// compiled for AVX2 where the processor has it, and for the baseline elsewhere. The bodies'
+/// loops are element by element or keep `LANES` partial sums, and no multiplication and addition
+/// are fused, so AVX2's eight lanes give the baseline's four lanes' bits.
+macro_rules! eight_lanes {
+    ($(#[$doc:meta])* fn $name:ident = $body:ident($($arg:ident: $ty:ty),*) $(-> $ret:ty)?) => {
+        $(#[$doc])*
+        #[inline]
+        fn $name($($arg: $ty),*) $(-> $ret)? {
+            #[cfg(target_arch = "x86_64")]
+            #[target_feature(enable = "avx2")]
+            fn wide($($arg: $ty),*) $(-> $ret)? {
+                $body($($arg),*)
+            }
+            #[cfg(target_arch = "x86_64")]
+            if std::is_x86_feature_detected!("avx2") {
+                // SAFETY: the processor has AVX2.
+                return unsafe { wide($($arg),*) };
+            }
+            $body($($arg),*)
+        }
+    };
+}
+
+eight_lanes!(
+    /// `y += a·x` element by element.
+    fn axpy = axpy_body(y: &mut [f32], a: f32, x: &[f32])
+);
+eight_lanes!(
+    /// `a += Σ_t w[t]·x[t]` element by element, the nine terms added one after the other (the
+    /// order of nine separate `axpy`s, with one load and store of `a` instead of nine).
+    fn taps9 = taps9_body(a: &mut [f32], w: &[f32], x: [&[f32]; 9])
+);
+eight_lanes!(
+    /// `Σ x·y` over the shorter slice's length, in `LANES` interleaved partial sums.
+    fn dot = dot_body(x: &[f32], y: &[f32]) -> f32
+);
+eight_lanes!(
+    /// `Σ x`, in `LANES` interleaved partial sums.
+    fn sum = sum_body(x: &[f32]) -> f32
+);
+
+#[inline(always)]
+fn axpy_body(y: &mut [f32], a: f32, x: &[f32]) {
     for (yi, xi) in y.iter_mut().zip(x) {
         *yi += a * *xi;
     }
 }
 
-/// `a += Σ_t w[t]·x[t]` element by element, the nine terms added one after the other (the order of
-/// nine separate `axpy`s, with one load and store of `a` instead of nine).
-#[inline]
-fn taps9(a: &mut [f32], w: &[f32], x: [&[f32]; 9]) {
+#[inline(always)]
+fn taps9_body(a: &mut [f32], w: &[f32], x: [&[f32]; 9]) {
     let n = a.len();
     let [x0, x1, x2, x3, x4, x5, x6, x7, x8] = x.map(|s| &s[..n]);
     let [w0, w1, w2, w3, w4, w5, w6, w7, w8] =
@@ -57,13 +96,13 @@ fn taps9(a: &mut [f32], w: &[f32], x: [&[f32]; 9]) {
 }
 
 /// Reduces the lanes of a dot product or sum in a fixed tree.
-#[inline]
+#[inline(always)]
 fn reduce(acc: [f32; LANES], tail: f32) -> f32 {
     ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + tail
 }
 
-/// `Σ x·y` over the shorter slice's length, in `LANES` interleaved partial sums.
-fn dot(x: &[f32], y: &[f32]) -> f32 {
+#[inline(always)]
+fn dot_body(x: &[f32], y: &[f32]) -> f32 {
     let n = x.len().min(y.len());
     let split = n / LANES * LANES;
     let mut acc = [0.0f32; LANES];
@@ -82,8 +121,8 @@ fn dot(x: &[f32], y: &[f32]) -> f32 {
     reduce(acc, tail)
 }
 
-/// `Σ x`, in `LANES` interleaved partial sums.
-fn sum(x: &[f32]) -> f32 {
+#[inline(always)]
+fn sum_body(x: &[f32]) -> f32 {
     let split = x.len() / LANES * LANES;
     let mut acc = [0.0f32; LANES];
     for a in x[..split].chunks_exact(LANES) {
@@ -697,6 +736,35 @@ mod tests {
         let u1 = d2.upsample_nearest2d(h, wd)?;
         let d1 = conv(&Tensor::cat(&[&u1, &e1], 1)?, &w[12], &w[13], 1)?.relu()?;
         conv(&d1, &w[14], &w[15], 1)
+    }
+
+    /// The kernels as called (AVX2 where the processor has it) give their baseline build's bits,
+    /// on lengths that leave a remainder of every size.
+    #[test]
+    fn the_kernels_give_the_baseline_bits() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut draw =
+            |n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(-3.0..3.0)).collect() };
+        for n in [0, 1, 7, 8, 9, 31, 1023, 1024] {
+            let (x, y, w) = (draw(n), draw(n), draw(9));
+            let taps: Vec<Vec<f32>> = (0..9).map(|_| draw(n)).collect();
+            let taps = std::array::from_fn(|t| taps[t].as_slice());
+            let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+            let (mut a, mut b) = (y.clone(), y.clone());
+            axpy(&mut a, 0.37, &x);
+            axpy_body(&mut b, 0.37, &x);
+            assert_eq!(bits(&a), bits(&b), "axpy, n = {n}");
+            let (mut a, mut b) = (y.clone(), y.clone());
+            taps9(&mut a, &w, taps);
+            taps9_body(&mut b, &w, taps);
+            assert_eq!(bits(&a), bits(&b), "taps9, n = {n}");
+            assert_eq!(
+                dot(&x, &y).to_bits(),
+                dot_body(&x, &y).to_bits(),
+                "dot, n = {n}"
+            );
+            assert_eq!(sum(&x).to_bits(), sum_body(&x).to_bits(), "sum, n = {n}");
+        }
     }
 
     fn close(a: &[f32], b: &[f32], tol: f32, what: &str) {
