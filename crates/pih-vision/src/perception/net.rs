@@ -745,7 +745,7 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(11);
         let mut draw =
             |n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(-3.0..3.0)).collect() };
-        for n in [0, 1, 7, 8, 9, 31, 1023, 1024] {
+        for n in (0..=17).chain([1023, 1024]) {
             let (x, y, w) = (draw(n), draw(n), draw(9));
             let taps: Vec<Vec<f32>> = (0..9).map(|_| draw(n)).collect();
             let taps = std::array::from_fn(|t| taps[t].as_slice());
